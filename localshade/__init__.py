@@ -1,0 +1,34 @@
+"""localshade — how far does the classic local illumination model depart from physically based
+direct illumination?  A validation suite on Mitsuba 3 and Dr.Jit.
+
+Data flows one way::
+
+    scene file ─► local scene description ─► local render ─► Frame ─► EXR
+    scene file ─► reference render (Mitsuba direct) ─────► Frame ─► EXR
+    two Frames ─► comparison ─► thresholds (check) ─► report
+
+Modules (one concept each):
+
+==========================  =====================================================================
+``runtime``                 libLLVM discovery, Mitsuba variant selection (call ``init()`` first)
+``config``                  the typed local-model configuration and its presets
+``scene_description``       the local scene description (plain dataclasses of Dr.Jit arrays)
+``scene_import``            Mitsuba scene → local scene description
+``materials``               Mitsuba BSDF → local Phong parameters (the mapping table)
+``lights``                  point/spot/directional lights, attenuation, spot falloff, flaps
+``illumination``            ambient, Lambert, Phong and Blinn-Phong terms
+``shading``                 unlit / flat / Gouraud / Phong shading and interpolation
+``integrator``              the ``local_phong`` Mitsuba integrator plugin
+``phong_bsdf``              the energy-normalised ``phong`` Mitsuba BSDF plugin
+``render`` / ``reference``  render a scene locally / with Mitsuba ``direct`` into a Frame
+``frame`` / ``exr``         the Frame (beauty + layers) and its EXR input/output
+``metrics`` / ``compare``   image metrics and reference-vs-test comparisons
+``ladder``                  the exactness ladder (departures attributed term by term)
+``suite`` / ``cache``       CI suite files, the reference cache
+``check``                   apply suite thresholds; JUnit/JSON output
+``study`` / ``report``      parameter sweeps and static HTML reports
+==========================  =====================================================================
+"""
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]

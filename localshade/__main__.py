@@ -1,0 +1,4 @@
+"""``python -m localshade`` — same as the ``localshade`` command."""
+from .cli import entry
+
+entry()
