@@ -1,0 +1,221 @@
+"""The ``local_phong`` Mitsuba integrator: the classic local illumination model in Dr.Jit.
+
+Mitsuba supplies camera rays, visibility (``scene.ray_intersect(..., coherent=True)``) and the
+film; everything that is illumination or shading is localshade's own code
+(:mod:`~localshade.lights`, :mod:`~localshade.illumination`, :mod:`~localshade.shading`),
+reading the local scene description built once per render by
+:mod:`~localshade.scene_import`.  It never calls ``bsdf.eval`` or ``emitter.sample_direction``.
+
+.. list-table:: Parameters
+   :header-rows: 1
+
+   * - name
+     - type
+     - meaning (default)
+   * - ``model``
+     - string
+     - preset ``textbook`` or ``physical`` (``physical``)
+   * - any :class:`~localshade.config.LocalModel` field
+     - string
+     - override, e.g. ``shading="gouraud"``, ``attenuation="1,0.1,0.01"``, ``shadows="true"``
+   * - ``unsupported``
+     - string
+     - ``error`` (refuse BSDFs without a Phong equivalent) or ``mask`` (render them black and
+       mark them in ``mask.Y``) (``error``)
+   * - ``per_light``
+     - boolean
+     - write one ``light_<id>.R/G/B`` layer per light (``false``)
+
+Output (per sample, averaged by the film's box filter):  beauty radiance
+:math:`L = \\tfrac1π[K_a I_a + \\sum_l V_l I'_l (K_d (N·L)^+ + K_s s_l)] + L_e`, where
+:math:`V_l` is visibility (1 unless ``shadows``) and :math:`L_e` emitted radiance seen directly
+(environment background, area lights); AOVs ``ambient``, ``diffuse``, ``specular``,
+``emission`` (they sum to the beauty), ``albedo``, ``N``, ``P``, ``depth``, ``mask``.
+
+Scene example::
+
+    <integrator type="local_phong">
+        <string name="model" value="textbook"/>
+        <string name="shading" value="gouraud"/>
+    </integrator>
+
+Deliberately not done: interreflection, transmission, textures other than Kd, normal maps.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+import drjit as dr
+import mitsuba as mi
+
+from . import config
+from .config import LocalModel
+from .scene_description import LocalScene
+from .shading import eval_points, light_terms, orient
+
+INV_PI = 1.0 / math.pi
+BASE_AOVS = ["ambient.R", "ambient.G", "ambient.B", "diffuse.R", "diffuse.G", "diffuse.B",
+             "specular.R", "specular.G", "specular.B", "emission.R", "emission.G", "emission.B",
+             "albedo.R", "albedo.G", "albedo.B", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z",
+             "depth.Z", "mask.Y"]
+
+
+def light_layer_name(source: str) -> str:
+    """EXR layer name for one light's contribution: ``light_<id>`` with safe characters."""
+    return "light_" + (re.sub(r"[^A-Za-z0-9_-]", "_", source) or "unnamed")
+
+
+class LocalPhongIntegrator(mi.SamplingIntegrator):
+    __doc__ = __doc__
+
+    def __init__(self, props=None):
+        props = props if props is not None else mi.Properties()
+        super().__init__(props)
+        name = props.get("model", "physical") if props.has_property("model") else "physical"
+        overrides = {}
+        for key in props.keys():
+            if key in ("model", "unsupported", "per_light", "hide_emitters", "max_depth"):
+                continue
+            overrides[key] = props.get(key)
+        self.model: LocalModel = config.apply_overrides(config.preset(name), overrides)
+        self.unsupported = props.get("unsupported", "error") if props.has_property("unsupported") else "error"
+        self.per_light = bool(props.get("per_light", False)) if props.has_property("per_light") else False
+        self.hide = bool(props.get("hide_emitters", False)) if props.has_property("hide_emitters") else False
+        self.desc: LocalScene | None = None
+        self._prepared_for = None
+        self.label = "<scene>"
+
+    # ---- configuration ----------------------------------------------------------------
+    def configure(self, model: LocalModel, *, per_light=None, unsupported=None, label=None):
+        """Set the model from Python (instead of plugin properties)."""
+        self.model = model
+        if per_light is not None:
+            self.per_light = per_light
+        if unsupported is not None:
+            self.unsupported = unsupported
+        if label is not None:
+            self.label = label
+        self.desc = None
+        self._prepared_for = None
+        return self
+
+    def prepare(self, scene, sensor, loaded=None):
+        """Build the local scene description (once per scene)."""
+        from .scene_import import import_scene
+        from .scenes import LoadedScene
+        if self.desc is not None and self._prepared_for is scene:
+            return self.desc
+        if loaded is None:
+            loaded = LoadedScene(scene=scene, sensor=sensor, path=None, label=self.label, spp=0,
+                                 resolution=tuple(sensor.film().crop_size()), sha256="")
+        self.desc = import_scene(loaded, self.model, unsupported=self.unsupported)
+        self._build_tables()
+        self._prepared_for = scene
+        return self.desc
+
+    def _build_tables(self):
+        d = self.desc
+        mats = d.materials
+        self._kd = mi.Color3f([m.kd[0] for m in mats], [m.kd[1] for m in mats], [m.kd[2] for m in mats])
+        self._ks = mi.Color3f([m.ks[0] for m in mats], [m.ks[1] for m in mats], [m.ks[2] for m in mats])
+        self._n = mi.Float([m.exponent for m in mats])
+        self._two = mi.Bool([m.two_sided for m in mats])
+        self._ok = mi.Bool([m.supported for m in mats])
+        self._is_mesh = mi.Bool([s.is_mesh for s in d.shapes])
+        self._textured = [(i, m.kd_texture) for i, m in enumerate(mats) if m.kd_texture is not None]
+        self._sources = list(dict.fromkeys(l.source for l in d.lights))
+
+    def light_layers(self) -> list[str]:
+        return [light_layer_name(s) for s in self._sources] if self.per_light and self.desc else []
+
+    def aov_names(self):
+        names = list(BASE_AOVS)
+        for layer in self.light_layers():
+            names += [f"{layer}.R", f"{layer}.G", f"{layer}.B"]
+        return names
+
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
+        self.prepare(scene, s)
+        return super().render(scene, sensor, seed, spp, develop, evaluate)
+
+    # ---- per-sample evaluation -----------------------------------------------------------
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        model, desc = self.model, self.desc
+        active = mi.Bool(active)
+        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
+        hit = active & si.is_valid()
+
+        # ---- Material lookup ----
+        reg = dr.reinterpret_array(mi.UInt32, si.shape)
+        shape = dr.gather(mi.UInt32, desc.shape_lookup, reg, hit)
+        kd = dr.gather(mi.Color3f, self._kd, shape, hit)
+        for i, bsdf in self._textured:
+            m = hit & (shape == i)
+            kd = dr.select(m, bsdf.eval_diffuse_reflectance(si, m), kd)
+        ks = dr.gather(mi.Color3f, self._ks, shape, hit)
+        n_exp = dr.gather(mi.Float, self._n, shape, hit)
+        two_sided = dr.gather(mi.Bool, self._two, shape, hit)
+        supported = dr.gather(mi.Bool, self._ok, shape, hit)
+        is_mesh = dr.gather(mi.Bool, self._is_mesh, shape, hit)
+
+        # ---- Orientation: one-sided materials are black from behind (as Mitsuba's BSDFs) ----
+        to_viewer = -ray.d
+        front = dr.dot(si.sh_frame.n, to_viewer) > 0.0
+        lit = hit & supported & (front | two_sided)
+        flip = ~front
+
+        # ---- Emission seen directly (environment background, area lights) ----
+        emission = mi.Color3f(0.0)
+        if not self.hide:
+            env = scene.environment()
+            if env is not None:
+                emission = dr.select(hit, emission, mi.Color3f(env.eval(si, ~hit)))
+            # null emitter pointers return zero from a vectorised call
+            emission += dr.select(hit, mi.Color3f(si.emitter(scene, hit).eval(si, hit)), 0.0)
+
+        ambient = mi.Color3f(0.0)
+        diffuse = mi.Color3f(0.0)
+        specular = mi.Color3f(0.0)
+        per_light = []
+        if model.shading == "unlit":
+            diffuse = dr.select(hit & supported, kd, 0.0)
+        else:
+            # ---- Ambient: once, not per light ----
+            if model.ambient == "constant":
+                ia = mi.Color3f(*desc.ambient) + model.ambient_intensity
+                ka = kd if model.ambient_ka == "diffuse" else kd + ks
+                ambient = dr.select(lit, INV_PI * ka * ia, 0.0)
+            # ---- Direct terms, one light at a time (unrolled) ----
+            points = orient(eval_points(model, desc, si, ray, shape, is_mesh, lit), flip & two_sided)
+            terms = light_terms(points, desc, n_exp, model)
+            for light, (d_l, s_l) in zip(desc.lights, terms):
+                vis = mi.Bool(lit)
+                if model.shadows:
+                    if light.kind == "directional":
+                        shadow_ray = si.spawn_ray(-mi.Vector3f(*light.direction))
+                    else:
+                        shadow_ray = si.spawn_ray_to(mi.Point3f(*light.position))
+                    vis &= ~scene.ray_test(shadow_ray, lit)
+                c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
+                c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
+                diffuse += c_d
+                specular += c_s
+                per_light.append((light.source, c_d + c_s))
+
+        L = ambient + diffuse + specular + emission
+        n_out = dr.select(hit, dr.select(flip & two_sided, -si.sh_frame.n, si.sh_frame.n), 0.0)
+        aovs = [*ambient, *diffuse, *specular, *emission, *dr.select(hit, kd, 0.0), *n_out,
+                *dr.select(hit, si.p, 0.0), dr.select(hit, si.t, 0.0),
+                dr.select(hit & ~supported, 1.0, 0.0)]
+        if self.per_light:
+            for src in self._sources:
+                acc = mi.Color3f(0.0)
+                for s, c in per_light:
+                    if s == src:
+                        acc += c
+                aovs += [*acc]
+        # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
+        valid = hit | (scene.environment() is not None and not self.hide)
+        return mi.Spectrum(L), valid, aovs

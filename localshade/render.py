@@ -1,0 +1,141 @@
+"""Render a scene with a Mitsuba integrator into a :class:`~localshade.frame.Frame`.
+
+:func:`render_local` runs the ``local_phong`` integrator; :mod:`localshade.reference` uses
+:func:`render_frame` with Mitsuba's own integrators.  Both go through the same sensor
+(:func:`localshade.scenes.load_scene`) and the same pass schedule, so equal ``spp`` and
+``seed`` give images registered sample for sample.
+
+Long renders are split into passes of at most :data:`SAMPLES_PER_PASS` samples (a progress bar
+counts them); pass ``i`` uses seed ``seed + i·PASS_SEED_STRIDE``, and pixels average the
+passes (equal sample counts, box filter).  A single-pass render equals ``mi.render(seed=seed)``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from . import __version__
+from .config import LocalModel
+from .frame import Frame
+from .scenes import LoadedScene, load_scene
+
+SAMPLES_PER_PASS = 1 << 24
+PASS_SEED_STRIDE = 1_000_003
+
+
+def pass_schedule(resolution, spp: int) -> list[int]:
+    """Samples per pixel of each pass (equal sizes, at most SAMPLES_PER_PASS samples each)."""
+    w, h = resolution
+    per = max(1, SAMPLES_PER_PASS // max(1, w * h))
+    n = -(-spp // per)
+    while spp % n:
+        n += 1
+    return [spp // n] * n
+
+
+def versions() -> dict:
+    import drjit as dr
+    import mitsuba as mi
+    return {"localshade": __version__, "mitsuba": mi.__version__, "drjit": dr.__version__,
+            "variant": mi.variant()}
+
+
+def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bool = False,
+                 channel_names: list[str] | None = None, desc: str = "render") -> Frame:
+    """Render ``loaded`` with ``integrator`` over the pass schedule; return the developed Frame.
+
+    Channels: the film's ``R,G,B,A`` then the integrator's AOVs, in the film's order.
+    """
+    import drjit as dr
+    import mitsuba as mi
+    schedule = pass_schedule(loaded.resolution, loaded.spp)
+    acc = None
+    bar = None
+    if progress and len(schedule) > 1:
+        from tqdm import tqdm
+        bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
+    try:
+        for i, spp in enumerate(schedule):
+            img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
+                            seed=seed + i * PASS_SEED_STRIDE)
+            a = np.array(img, dtype=np.float64)
+            acc = a if acc is None else acc + a
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    dr.sync_thread()
+    acc = (acc / len(schedule)).astype(np.float32)
+    if channel_names is None:
+        bmp = loaded.sensor.film().bitmap()
+        st = bmp.struct_()
+        channel_names = [st[i].name for i in range(len(st))]
+    if len(channel_names) != acc.shape[2]:
+        raise RuntimeError(f"film has {acc.shape[2]} channels but {len(channel_names)} names")
+    return Frame({name: acc[..., i] for i, name in enumerate(channel_names)})
+
+
+def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict) -> dict:
+    return {
+        "renderer": renderer,
+        "scene": loaded.label,
+        "scene_sha256": loaded.sha256,
+        "spp": loaded.spp,
+        "seed": seed,
+        "resolution": f"{loaded.resolution[0]}x{loaded.resolution[1]}",
+        "versions": json.dumps(versions(), sort_keys=True),
+        "settings": json.dumps(settings, sort_keys=True, default=str),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "units": "radiance W m^-2 sr^-1 per RGB channel (linear Rec.709); depth.Z = ray distance in scene units",
+    }
+
+
+def make_local_integrator(model: LocalModel, *, per_light: bool = False, unsupported: str = "error",
+                          label: str = "<scene>"):
+    """A ``local_phong`` integrator configured with ``model``."""
+    from . import runtime
+    mi = runtime.init()
+    integ = mi.load_dict({"type": "local_phong"})
+    return integ.configure(model, per_light=per_light, unsupported=unsupported, label=label)
+
+
+def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int = 0, resolution=None,
+                 per_light: bool = False, unsupported: str = "error", progress: bool = False,
+                 loaded: LoadedScene | None = None, params: dict | None = None) -> Frame:
+    """Render ``scene`` (path, dict or :class:`LoadedScene`) with the local model.
+
+    Returns a Frame with the beauty, the ``ambient/diffuse/specular/emission`` layers (they sum
+    to the beauty), ``albedo``, ``N``, ``P``, ``depth``, ``mask`` and, with ``per_light``, one
+    ``light_<id>`` layer per light, plus provenance attributes.
+    """
+    from .scene_import import import_scene
+    if loaded is None:
+        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params)
+    if model.tessellate and model.shading in ("flat", "gouraud", "phong"):
+        from .tessellation import tessellate_analytic
+        loaded = tessellate_analytic(loaded, model.tessellate)
+    integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)
+    integ.desc = import_scene(loaded, model, unsupported=unsupported)
+    integ._build_tables()
+    integ._prepared_for = loaded.scene
+    names = ["R", "G", "B", "A"] + integ.aov_names()
+    frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local")
+    _drop_empty_emission(frame)
+    frame.attributes.update(provenance(loaded, seed=seed, renderer="local_phong",
+                                       settings={"model": model.to_dict(), "per_light": per_light,
+                                                 "unsupported": unsupported}))
+    frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
+    return frame
+
+
+def _drop_empty_emission(frame: Frame) -> None:
+    """Keep the ``emission`` layer only where something emissive is seen."""
+    if all(not np.any(frame.channels[f"emission.{c}"]) for c in "RGB"):
+        for c in "RGB":
+            del frame.channels[f"emission.{c}"]
+    if not np.any(frame.channels["mask.Y"]):
+        del frame.channels["mask.Y"]
