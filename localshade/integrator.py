@@ -46,8 +46,12 @@ from __future__ import annotations
 import math
 import re
 
-import drjit as dr
-import mitsuba as mi
+from . import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
 
 from . import config
 from .config import LocalModel

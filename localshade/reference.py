@@ -17,8 +17,12 @@ variance of the pixel estimate; in per-light mode the sum of the lights' varianc
 """
 from __future__ import annotations
 
-import drjit as dr
-import mitsuba as mi
+from . import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
 import numpy as np
 
 from .errors import InputError

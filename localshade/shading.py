@@ -22,8 +22,12 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import drjit as dr
-import mitsuba as mi
+from . import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
 
 from .config import LocalModel
 from .illumination import terms

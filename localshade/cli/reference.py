@@ -1,0 +1,30 @@
+"""``localshade reference``: the physically based reference (Mitsuba direct/path) as EXR."""
+from __future__ import annotations
+
+from .common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+
+HELP = "render the physically based reference with Mitsuba's direct (or path) integrator"
+
+
+def add_arguments(p):
+    add_scene_arguments(p)
+    p.add_argument("--integrator", choices=("direct", "path"), default="direct")
+    p.add_argument("--max-depth", type=int, default=6, help="path length for --integrator path")
+    p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
+                   help="auto: each delta emitter alone, summed (deterministic); joint: as Mitsuba would")
+
+
+def run(args) -> int:
+    from ..exr import write_exr
+    from ..scenes import parse_resolution
+    check_spp_seed(args)
+    out = check_output(args.output, args.scene)
+    from ..reference import render_reference
+    frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
+                             integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,
+                             progress=progress_enabled(args), params=scene_params(args.param))
+    write_exr(out, frame, compression=args.compression)
+    w, h = frame.size
+    print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, {args.integrator}, layers: "
+          f"{', '.join(l or 'RGBA' for l in frame.layers())})")
+    return 0

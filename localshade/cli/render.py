@@ -1,0 +1,48 @@
+"""``localshade render``: render a scene with the local Phong model into a layered EXR."""
+from __future__ import annotations
+
+from .common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+
+HELP = "render a scene with the local Phong model (EXR with ambient/diffuse/specular/... layers)"
+
+
+def add_arguments(p):
+    add_scene_arguments(p)
+    p.add_argument("--model", default="physical", help="preset: textbook or physical (default)")
+    p.add_argument("--shading", choices=("unlit", "flat", "gouraud", "phong"), default=None)
+    p.add_argument("--specular", choices=("phong", "blinn", "none"), default=None)
+    p.add_argument("--shadows", action="store_true", default=None, help="trace shadow rays to each light")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any local-model setting, e.g. attenuation.key=1,0.1,0.01 (repeatable)")
+    p.add_argument("--per-light", action="store_true", help="also write one light_<id> layer per light")
+
+
+def build_model(args):
+    from ..config import apply_overrides, preset
+    model = preset(args.model)
+    sets = list(args.set)
+    if args.shading:
+        sets.insert(0, f"shading={args.shading}")
+    if args.specular:
+        sets.insert(0, f"specular={args.specular}")
+    if args.shadows:
+        sets.insert(0, "shadows=true")
+    return apply_overrides(model, sets)
+
+
+def run(args) -> int:
+    from ..exr import write_exr
+    from ..scenes import parse_resolution
+    check_spp_seed(args)
+    out = check_output(args.output, args.scene)
+    model = build_model(args)
+    from ..render import render_local
+    frame = render_local(args.scene, model, spp=args.spp, seed=args.seed,
+                         resolution=parse_resolution(args.resolution), per_light=args.per_light,
+                         unsupported=args.unsupported, progress=progress_enabled(args),
+                         params=scene_params(args.param))
+    write_exr(out, frame, compression=args.compression)
+    w, h = frame.size
+    print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, layers: "
+          f"{', '.join(l or 'RGBA' for l in frame.layers())})")
+    return 0
