@@ -255,13 +255,15 @@ def apply_overrides(model: LocalModel, items) -> LocalModel:
             hint = f" (did you mean '{near[0]}'?)" if near else ""
             raise InputError(f"--set {key}", f"unknown local-model setting{hint}; valid: "
                              + ", ".join(n for n in names if n not in ("attenuation_by_light",)))
-        typ = names[key].type
+        # the kind of a field is the type of its default (field annotations are strings here,
+        # and other libraries may resolve them in place)
+        typ = type(getattr(PHYSICAL, key)).__name__
         if key == "attenuation":
             changes[key] = _parse_triple(key, val)
         elif typ == "bool":
             changes[key] = val if isinstance(val, bool) else _parse_bool(key, val)
         elif typ == "float":
-            changes[key] = _parse_float(key, val)
+            changes[key] = float(val) if isinstance(val, (int, float)) and not isinstance(val, bool) else _parse_float(key, val)
         elif typ == "int":
             changes[key] = val if isinstance(val, int) and not isinstance(val, bool) else _parse_int(key, val)
         else:

@@ -78,7 +78,7 @@ def read_exr(path: str | os.PathLike) -> Frame:
         raise InputError(path, "no such EXR file")
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
-            header = f.header()
+            header = dict(f.header())
             raw = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
     except Exception as exc:  # OpenEXR raises plain Exceptions for corrupt data
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__

@@ -76,16 +76,16 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
     def __init__(self, props=None):
         props = props if props is not None else mi.Properties()
         super().__init__(props)
-        name = props.get("model", "physical") if props.has_property("model") else "physical"
+        name = props.get("model", "physical")
         overrides = {}
         for key in props.keys():
             if key in ("model", "unsupported", "per_light", "hide_emitters", "max_depth"):
                 continue
             overrides[key] = props.get(key)
         self.model: LocalModel = config.apply_overrides(config.preset(name), overrides)
-        self.unsupported = props.get("unsupported", "error") if props.has_property("unsupported") else "error"
-        self.per_light = bool(props.get("per_light", False)) if props.has_property("per_light") else False
-        self.hide = bool(props.get("hide_emitters", False)) if props.has_property("hide_emitters") else False
+        self.unsupported = props.get("unsupported", "error")
+        self.per_light = bool(props.get("per_light", False))
+        self.hide = bool(props.get("hide_emitters", False))
         self.desc: LocalScene | None = None
         self._prepared_for = None
         self.label = "<scene>"
@@ -165,8 +165,11 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         is_mesh = dr.gather(mi.Bool, self._is_mesh, shape, hit)
 
         # ---- Orientation: one-sided materials are black from behind (as Mitsuba's BSDFs) ----
+        # Phong shading decides by the shading normal (as Mitsuba's BSDFs do); flat and Gouraud
+        # by the geometric normal, as a rasteriser's winding test would.
         to_viewer = -ray.d
-        front = dr.dot(si.sh_frame.n, to_viewer) > 0.0
+        side_n = si.sh_frame.n if model.shading in ("phong", "unlit") else si.n
+        front = dr.dot(side_n, to_viewer) > 0.0
         lit = hit & supported & (front | two_sided)
         flip = ~front
 

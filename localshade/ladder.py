@@ -60,18 +60,18 @@ def rungs(*, has_spots: bool, has_ambient: bool, base: LocalModel = TEXTBOOK) ->
 
 def run_ladder(scene, *, spp=None, seed=0, resolution=None, unsupported="error", shading="phong",
                reference: Frame | None = None, keep_frames: bool = False, params=None,
-               progress: bool = False) -> tuple[list[Rung], Frame]:
+               progress: bool = False, tessellate: int = 0) -> tuple[list[Rung], Frame]:
     """Render every rung and compare it with the reference; return (rungs, reference)."""
     from .reference import render_reference
     from .render import render_local
     from .scenes import load_scene
-    loaded = load_scene(scene, resolution=resolution, spp=spp, params=params)
+    loaded = load_scene(scene, resolution=resolution, spp=spp, params=params, tessellate=tessellate)
     if reference is None:
         reference = render_reference(None, loaded=loaded, seed=seed, progress=progress)
     kinds = [e.class_name() for e in loaded.scene.emitters()]
     has_spots = "SpotLight" in kinds
     has_ambient = any(k in ("ConstantBackgroundEmitter", "EnvironmentMapEmitter") for k in kinds)
-    base = replace(TEXTBOOK, shading=shading)
+    base = replace(TEXTBOOK, shading=shading, tessellate=tessellate)
     out = []
     for name, change, model in rungs(has_spots=has_spots, has_ambient=has_ambient, base=base):
         f = render_local(None, model, loaded=loaded, seed=seed, unsupported=unsupported)

@@ -118,6 +118,8 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
     cls = bsdf.class_name()
     plugin = CLASS_TO_PLUGIN.get(cls, cls)
     params = dict(mi.traverse(bsdf))
+    if plugin == "BSDF":  # a Python BSDF plugin (e.g. localshade's phong): recognise it by its parameters
+        plugin = _classify(params, "") or getattr(type(bsdf), "__name__", "BSDF")
     two_sided = False
     prefix = ""
     kind = plugin
@@ -145,7 +147,8 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
     note = f"{plugin}" + (f"({kind})" if kind != plugin else "")
     tex = None
     if kind == "phong":
-        kd, ks, n = _rgb(p("diffuse_reflectance.value")), _rgb(p("specular_reflectance.value")), _scalar(p("exponent"))
+        n_raw = p("exponent.value") if p("exponent.value") is not None else p("exponent")
+        kd, ks, n = _rgb(p("diffuse_reflectance.value")), _rgb(p("specular_reflectance.value")), _scalar(n_raw)
         if _is_textured(params, prefix, "diffuse_reflectance"):
             tex = bsdf
         how = "exact"

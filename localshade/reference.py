@@ -96,12 +96,12 @@ def _weight_key(scene_params, emitter, label) -> str:
 def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution=None,
                      integrator: str = "direct", mode: str = "auto", max_depth: int = 6,
                      progress: bool = False, loaded: LoadedScene | None = None,
-                     params: dict | None = None) -> Frame:
+                     params: dict | None = None, tessellate: int = 0) -> Frame:
     """Render the physically based reference of ``scene`` into a Frame (see the module notes)."""
     if mode not in MODES:
         raise InputError("--mode", f"unknown reference mode '{mode}' (choose from {', '.join(MODES)})")
     if loaded is None:
-        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params)
+        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params, tessellate=tessellate)
     emitters = list(loaded.scene.emitters())
     all_delta = all(is_delta(e) for e in emitters)
     per_light = (mode == "per_light" or (mode == "auto" and all_delta and integrator == "direct")) and len(emitters) > 1

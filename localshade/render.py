@@ -114,8 +114,8 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     """
     from .scene_import import import_scene
     if loaded is None:
-        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params)
-    if model.tessellate and model.shading in ("flat", "gouraud", "phong"):
+        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params, tessellate=model.tessellate)
+    elif model.tessellate and loaded.tessellated != model.tessellate:
         from .tessellation import tessellate_analytic
         loaded = tessellate_analytic(loaded, model.tessellate)
     integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)

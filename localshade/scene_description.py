@@ -96,4 +96,6 @@ class LocalScene:
     shape_lookup: Any = None
     camera_position: tuple[float, float, float] = (0.0, 0.0, 0.0)
     camera_forward: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    #: False for an orthographic camera, where screen-space and world-space interpolation agree
+    camera_perspective: bool = True
     notes: list[str] = field(default_factory=list)

@@ -142,15 +142,17 @@ def _area_points(mi, shape, L, eid, k, common):
     u = ((i.reshape(-1) + 0.5) / k).astype(np.float32)
     v = ((j.reshape(-1) + 0.5) / k).astype(np.float32)
     ps = shape.sample_position(0.0, mi.Point2f(u, v))
-    area = float(shape.surface_area()[0])
-    pos = np.array(ps.p, dtype=np.float64).reshape(3, -1).T if np.array(ps.p).shape[0] == 3 else np.array(ps.p).reshape(-1, 3)
-    nrm = np.array(ps.n, dtype=np.float64).reshape(3, -1).T if np.array(ps.n).shape[0] == 3 else np.array(ps.n).reshape(-1, 3)
-    dr.eval()
+    area = float(np.array(shape.surface_area()).reshape(-1)[0])
+    # components may come back with width 1 where constant (a planar emitter's normal)
+    col = lambda a: np.broadcast_to(np.array(a, dtype=np.float64).reshape(-1), (k * k,))  # noqa: E731
+    pos = np.stack([col(ps.p.x), col(ps.p.y), col(ps.p.z)], axis=1)
+    nrm = np.stack([col(ps.n.x), col(ps.n.y), col(ps.n.z)], axis=1)
     out = []
     for q in range(k * k):
         I = tuple(c * area / (k * k) for c in L)
         lid = eid if k == 1 else f"{eid}#{q}"
-        out.append(Light(id=lid, kind="point", intensity=I, position=tuple(pos[q]), normal=tuple(nrm[q]), **common))
+        out.append(Light(id=lid, kind="point", intensity=I, position=tuple(float(x) for x in pos[q]),
+                         normal=tuple(float(x) for x in nrm[q]), **common))
     return out
 
 
@@ -293,4 +295,5 @@ def import_scene(loaded: LoadedScene, model: LocalModel, *, unsupported: str = "
     return LocalScene(lights=lights, materials=materials, shapes=shapes, mesh=mesh, ambient=ambient,
                       ambient_source=amb_src, shape_lookup=lookup,
                       camera_position=_xform_point(m, (0, 0, 0)), camera_forward=_xform_dir(m, (0, 0, 1)),
+                      camera_perspective=loaded.sensor.class_name() != "OrthographicCamera",
                       notes=notes)

@@ -33,6 +33,8 @@ class LoadedScene:
     spp: int
     resolution: tuple[int, int]
     sha256: str
+    #: segments analytic spheres were tessellated into (0: not tessellated)
+    tessellated: int = 0
 
 
 def parse_resolution(text) -> tuple[int, int] | None:
@@ -102,10 +104,11 @@ def _mitsuba_message(exc: Exception) -> str:
 
 
 def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict | None = None,
-               check_memory: bool = True) -> LoadedScene:
+               check_memory: bool = True, tessellate: int = 0) -> LoadedScene:
     """Load ``scene`` (a path or a Mitsuba scene dict) and build the shared sensor.
 
-    ``params`` are XML ``$name`` substitutions passed to ``mi.load_file``.
+    ``params`` are XML ``$name`` substitutions passed to ``mi.load_file``; ``tessellate`` > 0
+    replaces analytic spheres by UV-sphere meshes (:mod:`localshade.tessellation`).
     Raises :class:`InputError` naming the file for a missing or malformed scene, a scene
     without a sensor, or a scene without emitters.
     """
@@ -141,7 +144,11 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if check_memory:
         check_budget(res, n)
     sensor = _rebuild_sensor(mi, base, res, n, label)
-    return LoadedScene(scene=s, sensor=sensor, path=path, label=label, spp=n, resolution=tuple(res), sha256=sha)
+    loaded = LoadedScene(scene=s, sensor=sensor, path=path, label=label, spp=n, resolution=tuple(res), sha256=sha)
+    if tessellate:
+        from .tessellation import tessellate_analytic
+        loaded = tessellate_analytic(loaded, tessellate)
+    return loaded
 
 
 _SENSORS = {"PerspectiveCamera": "perspective", "ThinLensCamera": "thinlens", "OrthographicCamera": "orthographic"}

@@ -75,6 +75,8 @@ def mesh_hit(desc: LocalScene, shape_index, si, active) -> MeshHit:
 
 def screen_weights(desc: LocalScene, hit: MeshHit) -> list:
     """Screen-space (affine) barycentrics from the perspective-correct ones."""
+    if not desc.camera_perspective:
+        return hit.bary
     cam = mi.Point3f(*desc.camera_position)
     fwd = mi.Vector3f(*desc.camera_forward)
     bw = [hit.bary[c] * dr.maximum(dr.dot(hit.p[c] - cam, fwd), 1e-8) for c in range(3)]
@@ -93,12 +95,18 @@ def eval_points(model: LocalModel, desc: LocalScene, si, ray, shape_index, is_me
             n = dr.select(is_mesh, n_mesh, n)
         return [EvalPoint(mi.Float(1.0), si.p, n, -ray.d)]
     hit = mesh_hit(desc, shape_index, si, active & is_mesh)
+    eye = mi.Point3f(*desc.camera_position)
+
+    def to_viewer(p):
+        # from a vertex or centroid to the eye (perspective); the view direction (orthographic)
+        return dr.normalize(eye - p) if desc.camera_perspective else -ray.d
+
     if model.shading == "flat":
         c = (hit.p[0] + hit.p[1] + hit.p[2]) * (1.0 / 3.0)
-        return [EvalPoint(mi.Float(1.0), c, hit.face_normal, dr.normalize(ray.o - c))]
+        return [EvalPoint(mi.Float(1.0), c, hit.face_normal, to_viewer(c))]
     # gouraud
     w = hit.bary if model.interpolation == "perspective" else screen_weights(desc, hit)
-    return [EvalPoint(w[c], hit.p[c], hit.n[c], dr.normalize(ray.o - hit.p[c])) for c in range(3)]
+    return [EvalPoint(w[c], hit.p[c], hit.n[c], to_viewer(hit.p[c])) for c in range(3)]
 
 
 def orient(points: list[EvalPoint], flip) -> list[EvalPoint]:

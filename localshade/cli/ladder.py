@@ -16,6 +16,7 @@ def add_arguments(p):
     p.add_argument("--shading", choices=("flat", "gouraud", "phong"), default="phong")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--unsupported", choices=("error", "mask"), default="error")
+    p.add_argument("--tessellate", type=int, default=0, metavar="N", help="tessellate analytic spheres (N segments)")
     p.add_argument("--json", default=None, help="write the ladder as JSON")
     p.add_argument("--expect-exact", action="store_true",
                    help="exit 1 unless the last rung matches the reference (relMSE <= 1e-6)")
@@ -32,7 +33,7 @@ def run(args) -> int:
         check_output(args.json, args.scene)
     rungs, _ = run_ladder(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                           unsupported=args.unsupported, shading=args.shading, params=scene_params(args.param),
-                          progress=progress_enabled(args))
+                          progress=progress_enabled(args), tessellate=args.tessellate)
     print(format_table(rungs))
     last = rungs[-1].metrics["relmse"]
     exact = last <= EXACT_RELMSE

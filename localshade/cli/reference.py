@@ -10,6 +10,8 @@ def add_arguments(p):
     add_scene_arguments(p)
     p.add_argument("--integrator", choices=("direct", "path"), default="direct")
     p.add_argument("--max-depth", type=int, default=6, help="path length for --integrator path")
+    p.add_argument("--tessellate", type=int, default=0, metavar="N",
+                   help="replace analytic spheres by N-segment meshes (as render --set tessellate=N)")
     p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
                    help="auto: each delta emitter alone, summed (deterministic); joint: as Mitsuba would")
 
@@ -22,7 +24,8 @@ def run(args) -> int:
     from ..reference import render_reference
     frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                              integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,
-                             progress=progress_enabled(args), params=scene_params(args.param))
+                             progress=progress_enabled(args), params=scene_params(args.param),
+                             tessellate=args.tessellate)
     write_exr(out, frame, compression=args.compression)
     w, h = frame.size
     print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, {args.integrator}, layers: "
