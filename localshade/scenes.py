@@ -96,6 +96,12 @@ def file_sha256(path: Path) -> str:
 
 def _mitsuba_message(exc: Exception) -> str:
     msg = str(exc).strip()
+    # A Python plugin's exception arrives with its traceback: keep the text before it and the
+    # exception's own last line.
+    if "Traceback (most recent call last):" in msg:
+        head, _, tail = msg.partition("Traceback (most recent call last):")
+        last = [ln for ln in tail.splitlines() if ln.strip()][-1].strip()
+        msg = head.strip() + " " + re.sub(r"^\w+(Error|Exception): ", "", last)
     # Mitsuba prefixes "[xml.cpp:123] Error while loading ...": keep the informative tail.
     lines = [ln.strip() for ln in msg.splitlines() if ln.strip()]
     text = " ".join(lines) if lines else type(exc).__name__
