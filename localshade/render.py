@@ -11,8 +11,10 @@ passes (equal sample counts, box filter).  A single-pass render equals ``mi.rend
 """
 from __future__ import annotations
 
+import contextlib
 import json
-import os
+import signal
+import threading
 import time
 
 import numpy as np
@@ -20,10 +22,29 @@ import numpy as np
 from . import __version__
 from .config import LocalModel
 from .frame import Frame
-from .scenes import LoadedScene, load_scene
+from .scenes import SAMPLES_PER_PASS, LoadedScene, load_scene
 
-SAMPLES_PER_PASS = 1 << 24
 PASS_SEED_STRIDE = 1_000_003
+
+
+@contextlib.contextmanager
+def _interrupts():
+    """Record Ctrl-C during a render pass.
+
+    Mitsuba's own SIGINT handler cancels the render and returns a *partial* image, then passes
+    the signal on; a KeyboardInterrupt raised inside its custom op would surface as some other
+    error.  So the signal is recorded here and raised once the pass has returned, and the
+    partial image is never used.
+    """
+    flag: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    prev = signal.signal(signal.SIGINT, lambda *_: flag.append(True))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, prev)
 
 
 def pass_schedule(resolution, spp: int) -> list[int]:
@@ -52,6 +73,12 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     import drjit as dr
     import mitsuba as mi
     schedule = pass_schedule(loaded.resolution, loaded.spp)
+    if len(schedule) == 1 and channel_names is not None:
+        frame = _render_planar(loaded, integrator, spp=schedule[0], seed=seed, channel_names=channel_names)
+        if frame is not None:
+            return frame
+    # one pass: keep float32 (float64 and back, /1, is the identity; it cost ~0.5 s at 1024²)
+    dtype = np.float32 if len(schedule) == 1 else np.float64
     acc = None
     bar = None
     if progress and len(schedule) > 1:
@@ -59,9 +86,12 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
         bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
     try:
         for i, spp in enumerate(schedule):
-            img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
-                            seed=seed + i * PASS_SEED_STRIDE)
-            a = np.array(img, dtype=np.float64)
+            with _interrupts() as interrupted:
+                img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
+                                seed=seed + i * PASS_SEED_STRIDE)
+            if interrupted:
+                raise KeyboardInterrupt
+            a = np.array(img, dtype=dtype)
             acc = a if acc is None else acc + a
             if bar is not None:
                 bar.update(1)
@@ -69,7 +99,8 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
         if bar is not None:
             bar.close()
     dr.sync_thread()
-    acc = (acc / len(schedule)).astype(np.float32)
+    if len(schedule) > 1:
+        acc = (acc / len(schedule)).astype(np.float32)
     if channel_names is None:
         bmp = loaded.sensor.film().bitmap()
         st = bmp.struct_()
@@ -77,6 +108,25 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     if len(channel_names) != acc.shape[2]:
         raise RuntimeError(f"film has {acc.shape[2]} channels but {len(channel_names)} names")
     return Frame({name: acc[..., i] for i, name in enumerate(channel_names)})
+
+
+def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, channel_names: list[str]):
+    """One pass through ``integrator.render_channels`` (one array per channel), or None.
+
+    Integrators that can deliver planar channels (the local integrator at 1 spp) skip the
+    interleaved film tensor and its transposition into a Frame's per-channel arrays, which at
+    1024² with ~27 channels cost several times the render itself.  Same values, bit for bit.
+    """
+    render_channels = getattr(integrator, "render_channels", None)
+    if render_channels is None:
+        return None
+    planes = render_channels(loaded.scene, loaded.sensor, seed=seed, spp=spp)
+    if planes is None:
+        return None
+    if len(channel_names) != len(planes):
+        raise RuntimeError(f"film has {len(planes)} channels but {len(channel_names)} names")
+    w, h = (int(x) for x in loaded.sensor.film().crop_size())
+    return Frame({name: np.array(p, dtype=np.float32).reshape(h, w) for name, p in zip(channel_names, planes)})
 
 
 def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict) -> dict:
@@ -99,7 +149,8 @@ def make_local_integrator(model: LocalModel, *, per_light: bool = False, unsuppo
     """A ``local_phong`` integrator configured with ``model``."""
     from . import runtime
     mi = runtime.init()
-    integ = mi.load_dict({"type": "local_phong"})
+    # bypass_film: the project reads the returned tensor, never the film (see the integrator)
+    integ = mi.load_dict({"type": "local_phong", "bypass_film": True})
     return integ.configure(model, per_light=per_light, unsupported=unsupported, label=label)
 
 

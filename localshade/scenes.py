@@ -21,6 +21,7 @@ from typing import Any
 from .errors import InputError
 
 MAX_SAMPLES = 2**31 - 1          # Dr.Jit arrays are indexed by 32-bit integers
+SAMPLES_PER_PASS = 1 << 24       # samples per render pass (see localshade.render)
 BYTES_PER_SAMPLE_ESTIMATE = 600  # peak bytes per in-flight sample of a local render (measured)
 
 
@@ -59,24 +60,27 @@ def parse_resolution(text) -> tuple[int, int] | None:
     return w, h
 
 
-def check_budget(resolution, spp, *, where="--spp", passes: int = 1) -> None:
-    """Refuse up front a render whose sample count or memory would not fit.
+def check_budget(resolution, spp, *, where="--spp", channels: int = 64) -> None:
+    """Refuse up front a render that would not fit, with the estimate.
 
-    The estimate is ``W·H·spp`` samples (× ``passes``) at ~600 bytes each in flight; it must
-    fit into Dr.Jit's 32-bit indices and into the machine's memory.
+    Renders run in passes of at most :data:`SAMPLES_PER_PASS` samples (whole images), so the
+    in-flight memory is ``min(W·H·spp, max(W·H, SAMPLES_PER_PASS))`` samples at ~600 bytes,
+    plus the film and its float64 accumulation, ``W·H·channels·(4+4+8)`` bytes.  One pass must
+    fit Dr.Jit's 32-bit indices: ``W·H`` ≤ 2³¹−1.
     """
     w, h = resolution
-    n = w * h * spp
     if spp < 1:
         raise InputError(where, f"spp must be >= 1, got {spp}")
-    if n > MAX_SAMPLES:
-        raise InputError(where, f"{w}x{h} at {spp} spp is {n:,} samples, more than one render pass can hold "
-                                f"({MAX_SAMPLES:,}); lower spp or resolution")
-    need = n * BYTES_PER_SAMPLE_ESTIMATE
+    if w * h > MAX_SAMPLES:
+        raise InputError("--resolution", f"{w}x{h} is {w * h:,} pixels, more than one render pass can hold "
+                                         f"({MAX_SAMPLES:,}); lower the resolution")
+    in_flight = min(w * h * spp, max(w * h, SAMPLES_PER_PASS))
+    need = in_flight * BYTES_PER_SAMPLE_ESTIMATE + w * h * channels * 16
     avail = _available_memory()
     if avail and need > avail:
-        raise InputError(where, f"{w}x{h} at {spp} spp needs about {need / 2**30:.1f} GiB, more than the "
-                                f"{avail / 2**30:.1f} GiB available; lower spp or resolution")
+        raise InputError(where if w * h * channels * 16 < avail else "--resolution",
+                         f"{w}x{h} at {spp} spp needs about {need / 2**30:.1f} GiB, more than the "
+                         f"{avail / 2**30:.1f} GiB available; lower the resolution or spp")
 
 
 def _available_memory() -> int | None:

@@ -121,6 +121,8 @@ BAD = {
     "zero resolution": lambda d: ["render", write_scene(d / "r.xml"), "-o", d / "o.exr", "--resolution", "0x10"],
     "huge render": lambda d: ["render", write_scene(d / "h.xml"), "-o", d / "o.exr", "--resolution", "60000x60000",
                               "--spp", "64"],
+    "render beyond memory": lambda d: ["render", write_scene(d / "hm.xml"), "-o", d / "o.exr", "--resolution",
+                                       "40000x30000"],
     "unknown setting": lambda d: ["render", write_scene(d / "k.xml"), "-o", d / "o.exr", "--set", "shadow=true"],
     "unwritable folder": lambda d: ["render", write_scene(d / "w.xml"), "-o", d / "no" / "such" / "o.exr"],
     "output is input": lambda d: ["render", write_scene(d / "same.xml"), "-o", d / "same.xml"],
