@@ -154,6 +154,8 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if check_memory:
         check_budget(res, n)
     sensor = _rebuild_sensor(mi, base, res, n, label)
+    # a stratified sampler rounds the count up to a square: record what it really takes
+    n = int(sensor.sampler().sample_count())
     loaded = LoadedScene(scene=s, sensor=sensor, path=path, label=label, spp=n, resolution=tuple(res), sha256=sha)
     if tessellate:
         from .tessellation import tessellate_analytic
