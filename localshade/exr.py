@@ -66,6 +66,37 @@ def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip"
             f.write(str(tmp))
 
 
+#: scanlines per chunk for each compression (OpenEXR's file layout)
+_LINES_PER_CHUNK = {"NO_COMPRESSION": 1, "RLE_COMPRESSION": 1, "ZIPS_COMPRESSION": 1, "ZIP_COMPRESSION": 16,
+                    "PIZ_COMPRESSION": 32, "PXR24_COMPRESSION": 16, "B44_COMPRESSION": 32,
+                    "B44A_COMPRESSION": 32, "DWAA_COMPRESSION": 32, "DWAB_COMPRESSION": 256}
+MAX_PIXELS = 1 << 30
+
+
+def _check_plausible(path: Path) -> None:
+    """Read only the header and refuse sizes the file cannot hold (before any allocation).
+
+    A garbled data window would otherwise make the reader allocate gigabytes; a scanline file
+    of H lines holds at least one 8-byte chunk offset per ``lines_per_chunk`` lines.
+    """
+    import OpenEXR
+    try:
+        with OpenEXR.File(str(path), header_only=True) as f:
+            header = dict(f.header())
+    except Exception as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        raise InputError(path, f"not a readable EXR file ({msg})") from None
+    lo, hi = header.get("dataWindow", ((0, 0), (0, 0)))
+    w, h = int(hi[0]) - int(lo[0]) + 1, int(hi[1]) - int(lo[1]) + 1
+    if w < 1 or h < 1 or w * h > MAX_PIXELS:
+        raise InputError(path, f"implausible data window {w}x{h} (corrupt header?)")
+    comp = getattr(header.get("compression"), "name", str(header.get("compression")))
+    chunks = -(-h // _LINES_PER_CHUNK.get(comp, 1))
+    if path.stat().st_size < chunks * 8:
+        raise InputError(path, f"truncated EXR file: {w}x{h} needs {chunks} chunk offsets, the file has "
+                               f"{path.stat().st_size} bytes")
+
+
 def read_exr(path: str | os.PathLike) -> Frame:
     """Read an EXR into a :class:`Frame` (float32 channels, beauty R,G,B,A first).
 
@@ -76,6 +107,7 @@ def read_exr(path: str | os.PathLike) -> Frame:
     path = Path(path)
     if not path.is_file():
         raise InputError(path, "no such EXR file")
+    _check_plausible(path)
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
             header = dict(f.header())

@@ -1,0 +1,294 @@
+"""``localshade study``: study-file validation, a 2×2 grid, resuming, outputs, process pool and Dask.
+
+Renders are tiny (16×16, 4 spp) on ``tests/data/study/tiny_sphere.xml`` (a rough-plastic sphere, one
+point light; ``$alpha``, ``$light_x``).
+"""
+from __future__ import annotations
+
+import csv
+import json
+import shutil
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from localshade import study as S
+from localshade.cli import main
+from localshade.errors import InputError
+
+DATA = Path(__file__).resolve().parent / "data" / "study"
+SCENE = DATA / "tiny_sphere.xml"
+TINY = DATA / "tiny.toml"
+
+
+def write_study(tmp_path: Path, text: str, name: str = "s.toml") -> Path:
+    shutil.copy(SCENE, tmp_path / SCENE.name)
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text), encoding="utf-8")
+    return p
+
+
+BASE = """
+[study]
+name = "t"
+scenes = ["tiny_sphere.xml"]
+spp = 4
+resolution = "16x16"
+"""
+
+
+# ---- parsing ---------------------------------------------------------------------------------
+
+PARSE_ERRORS = [
+    ("[studdy]\nname='x'\n", ["top level key 'studdy'", "did you mean 'study'"]),
+    ("[study]\nscenes=['tiny_sphere.xml']\n", ["[study] key 'name'", "is required"]),
+    ("[study]\nname='x'\n", ["key 'scenes'", "required"]),
+    ("[study]\nname='x'\nscenes=['nope.xml']\n", ["key 'scenes'", "'nope.xml' not found"]),
+    (BASE + "resolutoin = '8x8'\n", ["[study] key 'resolutoin'", "did you mean 'resolution'"]),
+    (BASE.replace("spp = 4", "spp = 0"), ["[study] key 'spp'", "must be in 1.."]),
+    (BASE.replace("spp = 4", "spp = 'four'"), ["[study] key 'spp'", "must be an integer"]),
+    (BASE.replace('"16x16"', '"16by16"'), ["[study] key 'resolution'", "WIDTHxHEIGHT"]),
+    (BASE + "reference = 'drect'\n", ["[study] key 'reference'", "did you mean 'direct'"]),
+    (BASE + "metrics = ['relmes']\n", ["key 'metrics'", "did you mean 'relmse'"]),
+    (BASE + "[grid]\nshadng = ['flat']\n", ["[grid] key 'shadng'", "did you mean 'shading'"]),
+    (BASE + "[grid]\nspecular = ['blinn']\n", ["[grid] key 'specular'", "did you mean 'set.specular'"]),
+    (BASE + "[grid]\nset.specluar = ['blinn']\n", ["[grid] key 'set.specluar'", "did you mean 'specular'"]),
+    (BASE + "[grid]\n'set.shading' = ['phongg']\n", ["[grid] key 'set.shading'", "'phongg'"]),
+    (BASE + "[grid]\nmodel = ['texbook']\n", ["[grid] key 'model'", "did you mean 'textbook'"]),
+    (BASE + "[grid]\nshading = ['flat', 'flat']\n", ["[grid] key 'shading'", "twice"]),
+    (BASE + "[grid]\nshading = []\n", ["[grid] key 'shading'", "at least one value"]),
+    (BASE + "[grid]\nshading = 'flat'\n", ["[grid] key 'shading'", "must be an array"]),
+    (BASE + "[grid]\nparam.alpah = [0.1, 0.2]\n", ["[grid] key 'param.alpah'", "has no $alpah",
+                                                   "did you mean 'alpha'"]),
+    (BASE + "[grid]\nparam = [1]\n", ["[grid] key 'param'", "needs a name"]),
+    (BASE + "[set]\nshadows = 'maybe'\n", ["[set] key 'shadows'", "true/false"]),
+    (BASE + "[grid]\nshading = ['flat']\n'set.shading' = ['phong']\n", ["'set.shading'", "give one"]),
+    (BASE + "[study2]\n", ["top level key 'study2'", "did you mean 'study'"]),
+    ("[study\nname=1", ["not valid TOML"]),
+]
+
+
+@pytest.mark.parametrize("text, expect", PARSE_ERRORS, ids=[e[0] for _, e in PARSE_ERRORS])
+def test_parse_errors_name_file_and_key(tmp_path, text, expect):
+    p = write_study(tmp_path, text)
+    with pytest.raises(InputError) as ei:
+        S.load_study(p)
+    msg = str(ei.value)
+    assert msg.startswith(str(p)), msg
+    assert "\n" not in msg, msg
+    for e in expect:
+        assert e in msg, f"{e!r} not in {msg!r}"
+
+
+def test_parse_grid_forms(tmp_path):
+    p = write_study(tmp_path, BASE + """
+        metrics = ["relmse", "psnr"]
+        [grid]
+        model = ["textbook", "physical"]
+        set.specular = ["phong", "blinn"]
+        "set.attenuation" = [[1, 0, 0.1], "physical"]
+        param.alpha = [0.1, 0.3, 1]
+        [params]
+        light_x = 0.5
+    """)
+    st = S.load_study(p)
+    assert [a.key for a in st.axes] == ["model", "set.specular", "set.attenuation", "param.alpha"]
+    assert [a.numeric for a in st.axes] == [False, False, False, True]
+    assert st.metrics == ("relmse", "psnr")
+    cells = S.expand(st)
+    assert len(cells) == 2 * 2 * 2 * 3
+    c = cells[0]
+    assert c.model.normalisation == "none" and c.model.attenuation == (1.0, 0.0, 0.1)
+    assert dict(c.params) == {"alpha": "0.1", "light_x": "0.5"}
+    # references are shared by everything but the scene parameters
+    assert len({c.reference_key for c in cells}) == 3
+    assert len({c.hash for c in cells}) == len(cells)
+
+
+def test_cell_hash_is_content_not_names(tmp_path):
+    a = S.expand(S.load_study(write_study(tmp_path, BASE + "[grid]\nshading = ['flat', 'phong']\n", "a.toml")))
+    b = S.expand(S.load_study(write_study(tmp_path, BASE.replace('"t"', '"other"')
+                                          + "[grid]\n'set.shading' = ['phong', 'flat']\n", "b.toml")))
+    assert {c.hash for c in a} == {c.hash for c in b}
+    # the scene's content is part of the hash
+    (tmp_path / SCENE.name).write_text(SCENE.read_text().replace('value="10"', 'value="11"'))
+    c = S.expand(S.load_study(tmp_path / "a.toml"))
+    assert not {x.hash for x in a} & {x.hash for x in c}
+
+
+def test_cli_bad_study_exits_2(tmp_path, capsys):
+    p = write_study(tmp_path, BASE + "[grid]\nshadng = ['flat']\n")
+    assert main(["study", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "did you mean 'shading'" in err
+
+
+# ---- running ---------------------------------------------------------------------------------
+
+class Counter:
+    """Counts local and reference renders by wrapping the render functions."""
+
+    def __init__(self, monkeypatch):
+        import localshade.reference as ref_mod
+        import localshade.render as render_mod
+        self.local = self.reference = 0
+        real_local, real_ref = render_mod.render_local, ref_mod.render_reference
+
+        def local(*a, **k):
+            self.local += 1
+            return real_local(*a, **k)
+
+        def reference(*a, **k):
+            self.reference += 1
+            return real_ref(*a, **k)
+        monkeypatch.setattr(render_mod, "render_local", local)
+        monkeypatch.setattr(ref_mod, "render_reference", reference)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("study") / "out"
+    res = S.run_study(S.load_study(TINY), out)
+    return res, out
+
+
+def _values(out: Path) -> dict:
+    with open(out / "results.csv", newline="") as f:
+        return {(r["model"], r["param.alpha"], r["metric"]): float(r["value"]) for r in csv.DictReader(f)}
+
+
+def test_grid_2x2_outputs(tiny_run):
+    res, out = tiny_run
+    assert len(res.cells) == 4 and res.rendered == {"references": 2, "cells": 4, "ladders": 0}
+    # tidy CSV: one row per cell × layer × metric
+    with open(out / "results.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == ["study", "cell", "scene", "model", "param.alpha", "layer", "metric", "value",
+                             "noise_floor", "better"]
+    assert len(rows) == 4 * 3
+    assert {r["metric"] for r in rows} == {"relmse", "rmse", "flip"}
+    assert {(r["model"], r["param.alpha"]) for r in rows} == {(m, a) for m in ("textbook", "physical")
+                                                              for a in ("0.1", "0.3")}
+    for r in rows:
+        assert float(r["value"]) > 0 and float(r["noise_floor"]) >= 0
+    doc = json.loads((out / "results.json").read_text())
+    assert doc["columns"] == list(rows[0]) and len(doc["rows"]) == len(rows)
+    assert doc["study"]["axes"] == {"model": ["textbook", "physical"], "param.alpha": [0.1, 0.3]}
+    # one JSON (and EXR) per cell, one reference (and noise twin) per $alpha
+    assert len(list((out / "cells").glob("*.json"))) == 4
+    assert len(list((out / "cells").glob("*.exr"))) == 4
+    assert len(list((out / "references").glob("*.noise.exr"))) == 2
+    rec = json.loads(next((out / "cells").glob("*.json")).read_text())
+    assert rec["format"] == S.FORMAT and rec["comparison"]["metrics"]["relmse"] == rec["metrics"]["relmse"]
+    # plots: each metric against the one numeric axis
+    names = sorted(p.name for p in (out / "plots").glob("*.png"))
+    assert names == ["flip_vs_param-alpha.png", "relmse_vs_param-alpha.png", "rmse_vs_param-alpha.png"]
+    assert all(p.stat().st_size > 1000 for p in (out / "plots").glob("*.png"))
+    assert (out / "index.html").is_file() and (out / "report").is_dir()
+    assert not list(out.glob(".*tmp*")) and not list(out.glob(".report-*")) and not list(out.glob(".plots-*"))
+
+
+def test_resume_skips_finished_cells(tiny_run, tmp_path, monkeypatch):
+    res0, out0 = tiny_run
+    out = tmp_path / "out"
+    shutil.copytree(out0, out)
+    count = Counter(monkeypatch)
+    st = S.load_study(TINY)
+    res = S.run_study(st, out, report=False)
+    assert (count.local, count.reference) == (0, 0)
+    assert res.resumed == 4 and res.rendered["cells"] == 0
+    assert _values(out) == _values(out0)
+    # one cell lost: only it is rendered again, against the reference kept on disk
+    victim = sorted((out / "cells").glob("*.json"))[0]
+    victim.unlink()
+    res = S.run_study(st, out, report=False)
+    assert (count.local, count.reference) == (1, 0)
+    assert res.resumed == 3 and res.rendered == {"references": 0, "cells": 1, "ladders": 0}
+    assert victim.is_file()
+    assert _values(out) == _values(out0)
+    # a corrupt cell file is not trusted
+    victim.write_text("{ not json")
+    S.run_study(st, out, report=False)
+    assert count.local == 2
+    # a damaged reference is rendered again (with its noise twin), then the cells that need it
+    key = json.loads(victim.read_text())["reference_key"]
+    victim.unlink()
+    (out / "references" / f"{key}.exr").write_bytes(b"not an exr")
+    count.local = count.reference = 0
+    S.run_study(st, out, report=False)
+    assert (count.local, count.reference) == (1, 2)
+    assert _values(out) == _values(out0)
+    # --no-resume recomputes everything, each reference once (plus its noise twin)
+    count.local = count.reference = 0
+    S.run_study(st, out, resume=False, report=False)
+    assert (count.local, count.reference) == (4, 4)
+
+
+def test_cli_study(tiny_run, tmp_path, capsys):
+    _, out0 = tiny_run
+    out = tmp_path / "o"
+    shutil.copytree(out0, out)
+    assert main(["study", str(TINY), "--out", str(out), "--no-progress", "--no-report"]) == 0
+    assert "0 rendered, 4 resumed" in capsys.readouterr().out
+    (tmp_path / "junk").mkdir()
+    (tmp_path / "junk" / "mine.txt").write_text("x")
+    assert main(["study", str(TINY), "--out", str(tmp_path / "junk")]) == 2
+    assert "not a localshade study folder" in capsys.readouterr().err
+
+
+def test_failing_cell_is_recorded_and_others_finish(tmp_path):
+    # a scene parameter Mitsuba cannot parse fails that cell's reference (and so the cell) at render time
+    p = write_study(tmp_path, BASE + """
+        [grid]
+        param.light_x = [0.5, "nan-not-a-number"]
+    """)
+    st = S.load_study(p)
+    with pytest.raises(InputError) as ei:
+        S.run_study(st, tmp_path / "out", report=False)
+    assert "1 of 4 render task(s) failed" in str(ei.value)
+    fails = json.loads((tmp_path / "out" / "failures.json").read_text())
+    assert fails and all("light_x" in f["task"] for f in fails)
+    rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv", newline="")))
+    assert {r["param.light_x"] for r in rows} == {"0.5"}
+
+
+def test_process_pool_matches_in_process(tiny_run, tmp_path):
+    _, out0 = tiny_run
+    out = tmp_path / "pool"
+    res = S.run_study(S.load_study(TINY), out, jobs=2, report=False)
+    assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
+    assert _values(out) == _values(out0)
+
+
+def test_dask_local_cluster(tiny_run, tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed is not installed "
+                                                            "(pip install 'localshade[dask]')")
+    _, out0 = tiny_run
+    out = tmp_path / "dask"
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        res = S.run_study(S.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
+        assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
+        assert _values(out) == _values(out0)
+        # resuming through the cluster renders nothing
+        res = S.run_study(S.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
+        assert res.resumed == 4 and res.rendered["cells"] == 0
+
+
+def test_ladder_and_categorical_bars(tmp_path):
+    p = write_study(tmp_path, BASE.replace("spp = 4", "spp = 1") + """
+        ladder = true
+        metrics = ["relmse"]
+        noise_floor = false
+        [grid]
+        "set.specular" = ["phong", "blinn"]
+    """)
+    res = S.run_study(S.load_study(p), tmp_path / "out", report=False)
+    assert res.rendered == {"references": 1, "cells": 2, "ladders": 1}
+    names = sorted(x.name for x in (tmp_path / "out" / "plots").glob("*.png"))
+    assert names == ["ladder_00.png", "relmse_by_cell.png"]
+    lad = json.loads(next((tmp_path / "out" / "ladders").glob("*.json")).read_text())
+    assert lad["rungs"][0]["name"] == "textbook" and lad["rungs"][-1]["name"] == "+ shadows"
+    rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv", newline="")))
+    assert all(r["noise_floor"] == "" for r in rows)
