@@ -1,0 +1,119 @@
+"""``localshade check SUITE.toml`` — the CI gate: render each case, compare with its cached reference,
+apply the suite's limits.
+
+Prints one table (case, metric, value, limit, noise floor, verdict), then failures, warnings and
+the cache statistics.  Exit status: 0 when every case passes (warnings are shown), 1 when some
+``fail`` limit is exceeded, 2 on bad input (the suite, an option, or a case's scene/overrides;
+one line ``localshade: ...`` per problem on stderr).  JUnit XML, JSON and images are written
+atomically, also when cases fail or have bad input.
+
+The reference cache lives in ``--cache DIR``, else ``$LOCALSHADE_CACHE``, else
+``$XDG_CACHE_HOME/localshade/references`` (``~/.cache/localshade/references``).
+"""
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+from ..errors import InputError
+from .common import check_output
+
+HELP = "CI gate: render a suite's cases, compare with cached references, apply the error limits"
+
+
+def add_arguments(p) -> None:
+    p.add_argument("suite", metavar="SUITE.toml", help="suite file ([[case]] tables with fail/warn limits)")
+    p.add_argument("--junit", metavar="OUT.xml", help="write a JUnit XML report (atomically)")
+    p.add_argument("--json", metavar="OUT.json", help="write the results as JSON (atomically)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report folder (needs localshade.report)")
+    p.add_argument("-k", dest="pattern", action="append", default=[], metavar="PATTERN",
+                   help="run only cases whose name contains PATTERN (or matches a glob); repeatable")
+    p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
+                   help="run cases in N worker processes (default 1)")
+    p.add_argument("--cache", metavar="DIR", default=None,
+                   help="reference cache folder (default: $LOCALSHADE_CACHE or ~/.cache/localshade/references)")
+    p.add_argument("--update-references", action="store_true",
+                   help="re-render every selected case's references (staged: published only when all "
+                        "rendered), then check")
+    p.add_argument("--missing-only", action="store_true",
+                   help="with --update-references: render only references the cache lacks (or holds corrupt)")
+    p.add_argument("--images", metavar="DIR", default=None,
+                   help="write local.exr, reference.exr and error.exr of each failing case (of every case "
+                        "with --report) to DIR/<case>/")
+    p.add_argument("--no-progress", action="store_true", help="no per-case progress lines on stderr")
+
+
+def _report_module():
+    if importlib.util.find_spec("localshade.report") is None:
+        raise InputError("--report", "report support not installed (the module localshade.report is missing)")
+    mod = importlib.import_module("localshade.report")
+    if not hasattr(mod, "write_check_report"):
+        raise InputError("--report", "report support not installed (localshade.report has no write_check_report)")
+    return mod
+
+
+def run(args) -> int:
+    from ..check import run_check, write_json, write_junit, format_table
+    from ..suite import load_suite
+
+    if args.jobs < 1:
+        raise InputError("--jobs", f"must be >= 1, got {args.jobs}")
+    if args.missing_only and not args.update_references:
+        raise InputError("--missing-only", "only makes sense with --update-references")
+    for o in (args.junit, args.json):
+        if o:
+            check_output(o, args.suite)
+    if args.junit and args.json and Path(args.junit).resolve() == Path(args.json).resolve():
+        raise InputError(args.json, "--junit and --json name the same file")
+    report = None
+    if args.report:
+        report = _report_module()
+        rep = Path(args.report)
+        if rep.exists() and not rep.is_dir():
+            raise InputError(rep, "--report names a file, not a folder")
+        marker = getattr(report, "MARKER", None)
+        if marker and rep.is_dir() and any(rep.iterdir()) and not (rep / marker).exists():
+            raise InputError(rep, f"exists and is not a localshade report (no {marker} file); "
+                                  "choose another folder")
+    if args.images:
+        if Path(args.images).exists() and not Path(args.images).is_dir():
+            raise InputError(args.images, "--images names a file, not a folder")
+    suite = load_suite(args.suite)
+
+    show = not args.no_progress and sys.stderr.isatty()
+
+    def on_case(res, done, total):
+        if show:
+            print(f"[{done}/{total}] {res.name}: {res.status} ({res.seconds:.1f} s)", file=sys.stderr)
+
+    # The report needs every case's images; they go to --images DIR, else to a temporary folder
+    # (the report copies them into its own folder, which it replaces atomically).
+    out_dir, images, scratch = args.images, "failures", None
+    if report is not None:
+        images = "all"
+        if out_dir is None:
+            out_dir = scratch = tempfile.mkdtemp(prefix="localshade-check-")
+    try:
+        result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
+                           missing_only=args.missing_only, pattern=args.pattern or None,
+                           out_dir=out_dir, images=images, on_case=on_case)
+        print(format_table(result))
+        if args.junit:
+            write_junit(result, args.junit)
+        if args.json:
+            write_json(result, args.json)
+        if report is not None:
+            report.write_check_report(result, args.report)
+    finally:
+        if scratch is not None:
+            shutil.rmtree(scratch, ignore_errors=True)
+    for what, path in (("JUnit", args.junit), ("JSON", args.json), ("report", args.report)):
+        if path:
+            print(f"wrote {what} {path}")
+    for c in result.errors:
+        print(f"localshade: {c.error}", file=sys.stderr)
+    return result.exit_code

@@ -1,0 +1,443 @@
+"""``localshade check``: verdicts and exit codes, the table, JUnit/JSON, the reference cache and
+baselines, faults (corrupt entries, interrupted updates, concurrent processes), the pytest plugin.
+
+The suite ``tests/data/check/suite_pass_fail.toml`` has one case that passes (the physical model
+with shadows equals Mitsuba direct on a diffuse, point-lit scene) with a violated *warn* limit, and
+one that fails (the textbook model under a spot light and a sun).  Renders are 32x32 and 48x32 at
+4 spp; each run takes about a second.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from localshade import check as C
+from localshade.cache import ReferenceCache
+from localshade.cli import main
+from localshade.errors import InputError
+
+pytest_plugins = ["pytester"]
+
+DATA = Path(__file__).parent / "data" / "check"
+SCENES = ("diffuse_point.xml", "spot_sun.xml")
+LOCALSHADE = Path(sys.executable).parent / "localshade"
+
+
+@pytest.fixture
+def suite(tmp_path) -> Path:
+    """The pass+fail suite and its scenes, copied (scene paths are relative to the suite)."""
+    d = tmp_path / "suite"
+    d.mkdir()
+    for name in SCENES:
+        shutil.copy(DATA / name, d / name)
+    shutil.copy(DATA / "suite_pass_fail.toml", d / "suite.toml")
+    return d / "suite.toml"
+
+
+@pytest.fixture
+def cache(tmp_path) -> Path:
+    return tmp_path / "cache"
+
+
+@pytest.fixture
+def renders(monkeypatch) -> list:
+    """Counts reference renders (each call of check._render_reference) in this process."""
+    calls: list = []
+    real = C._render_reference
+
+    def counting(case, loaded, seed):
+        calls.append((case.name, seed))
+        return real(case, loaded, seed)
+
+    monkeypatch.setattr(C, "_render_reference", counting)
+    return calls
+
+
+def _check(capsys, *args) -> tuple[int, str, str]:
+    rc = main(["check", *map(str, args)])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def _entries(cache: Path) -> dict[str, dict]:
+    return {e.key: e.meta for e in ReferenceCache(cache).entries()}
+
+
+# ---- verdicts, table, JUnit, JSON ------------------------------------------------------------
+
+def test_pass_and_fail_exit_1_table_junit_json(suite, cache, tmp_path, capsys, renders):
+    junit, js = tmp_path / "out.xml", tmp_path / "out.json"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit, "--json", js)
+    print(out)
+    assert rc == 1, err
+    lines = out.splitlines()
+    head = next(ln for ln in lines if ln.startswith("case"))
+    assert head.split() == ["case", "metric", "value", "limit", "noise", "floor", "verdict"]
+    row = {(ln.split()[0], ln.split()[1]): ln for ln in lines if ln.startswith(("exact-", "textbook-"))}
+    assert row[("exact-shadows", "relmse")].endswith("pass")
+    assert row[("exact-shadows", "psnr")].endswith("WARN")            # the warn limit is shown ...
+    assert row[("textbook-spot", "relmse")].endswith("FAIL")
+    assert row[("textbook-spot", "pixels(|Δ|>0.01")].endswith("FAIL")
+    assert "<= 1e-06" in row[("exact-shadows", "relmse")]
+    assert "FAIL     textbook-spot: relmse" in out
+    assert "warning  exact-shadows: warn limit: psnr" in out
+    assert "0 hits, 4 rendered" in out and len(renders) == 4
+    assert out.rstrip().endswith(f"wrote JSON {js}")
+
+    # JUnit, read back by a JUnit parser
+    junitparser = pytest.importorskip("junitparser")
+    xml = junitparser.JUnitXml.fromfile(str(junit))
+    suites = list(xml) if isinstance(xml, junitparser.JUnitXml) else [xml]
+    assert len(suites) == 1 and suites[0].tests == 2 and suites[0].failures == 1 and suites[0].errors == 0
+    cases = {c.name: c for c in suites[0]}
+    assert cases["exact-shadows"].is_passed
+    res = cases["textbook-spot"].result
+    assert len(res) == 1 and isinstance(res[0], junitparser.Failure)
+    assert "relmse" in res[0].message and "FAIL" in res[0].text
+    assert "noise floor" in cases["exact-shadows"].system_out
+
+    # JSON
+    data = json.loads(js.read_text())
+    assert data["status"] == "fail" and data["exit_code"] == 1
+    assert {c["name"]: c["status"] for c in data["cases"]} == {"exact-shadows": "pass", "textbook-spot": "fail"}
+    assert data["cache"]["rendered"] == 4 and data["cache"]["hits"] == 0
+    exact = data["cases"][0]
+    rel = next(r for r in exact["rows"] if r["metric"] == "relmse")
+    assert rel["value"] < 1e-6 and rel["noise_floor"] < 1e-6 and rel["below_noise_floor"] is False
+    assert exact["comparison"]["noise_floor"]["metrics"]["relmse"] == rel["noise_floor"]
+    assert {r["role"] for r in exact["references"]} == {"reference", "noise floor"}
+    assert [r["seed"] for r in exact["references"]] == [0, 1]
+
+
+def test_only_passing_case_exits_0_with_warnings(suite, cache, capsys):
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "-k", "exact")
+    assert rc == 0
+    assert "textbook-spot" not in out
+    assert "1 case: 1 passed, 0 failed, 0 errors, 1 warning" in out and out.count("WARN") == 1
+
+
+def test_limit_below_noise_floor_is_flagged(tmp_path, cache, capsys):
+    for name in SCENES:
+        shutil.copy(DATA / name, tmp_path / name)
+    s = tmp_path / "s.toml"
+    # the reference is deterministic up to float round-off (noise floor ~1e-15): 1e-30 is below it
+    s.write_text('[[case]]\nname = "strict"\nscene = "diffuse_point.xml"\nshadows = true\n'
+                 'params = { spp = 4 }\nmask = ["coverage"]\n[case.fail]\nrelmse = 1e-30\nmax_abs = 1e-30\n')
+    rc, out, _ = _check(capsys, s, "--cache", cache)
+    assert rc == 1
+    assert "FAIL (limit beyond noise floor)" in out
+    assert "is below the noise floor" in out
+
+
+# ---- the cache ------------------------------------------------------------------------------
+
+def test_second_run_uses_the_cache(suite, cache, capsys, renders):
+    assert _check(capsys, suite, "--cache", cache)[0] == 1
+    assert len(renders) == 4
+    keys = set(_entries(cache))
+    assert len(keys) == 4
+    renders.clear()
+    rc, out, _ = _check(capsys, suite, "--cache", cache)
+    assert rc == 1 and renders == []
+    assert "4 hits, 0 rendered, 0 corrupt" in out
+    assert set(_entries(cache)) == keys
+
+
+def test_cache_from_environment(suite, cache, capsys, monkeypatch, renders):
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    rc, out, _ = _check(capsys, suite, "-k", "exact")
+    assert rc == 0 and f"cache {cache}:" in out and len(_entries(cache)) == 2
+
+
+def test_entries_carry_provenance(suite, cache, capsys):
+    _check(capsys, suite, "--cache", cache, "-k", "exact")
+    metas = list(_entries(cache).values())
+    assert sorted(m["role"] for m in metas) == ["noise floor", "reference"]
+    for m in metas:
+        assert m["scene"].endswith("diffuse_point.xml") and m["scene_files"] == ["diffuse_point.xml"]
+        assert m["settings"]["spp"] == 4 and m["settings"]["resolution"] == [32, 32]
+        assert m["settings"]["variant"] and m["versions"]["mitsuba"] and m["versions"]["drjit"]
+        assert m["sha256"] and m["created"]
+
+
+def test_corrupt_entry_is_rendered_again(suite, cache, capsys, renders):
+    _check(capsys, suite, "--cache", cache, "-k", "exact")
+    key = next(k for k, m in _entries(cache).items() if m["role"] == "reference")
+    exr = ReferenceCache(cache).folder(key) / "reference.exr"
+    data = bytearray(exr.read_bytes())
+    data[len(data) // 2] ^= 0xFF                                   # one flipped byte
+    exr.write_bytes(bytes(data))
+    renders.clear()
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "-k", "exact")
+    assert rc == 0
+    assert renders == [("exact-shadows", 0)]
+    assert "1 hits, 1 rendered, 1 corrupt entries re-rendered" in out
+    assert "was corrupt (reference.exr checksum mismatch); rendered again" in out
+    assert ReferenceCache(cache).get(key) is not None               # whole again
+
+
+def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
+    _check(capsys, suite, "--cache", cache, "-k", "exact")
+    before = _entries(cache)
+    renders.clear()
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references", "--missing-only")
+    assert rc == 1
+    assert sorted(renders) == [("textbook-spot", 0), ("textbook-spot", 1)]
+    assert "references updated (missing-only): 2 rendered and published, 2 kept" in out
+    assert "4 hits, 0 rendered" in out                           # the check used what was staged
+    after = _entries(cache)
+    assert len(after) == 4
+    assert all(after[k]["created_unix"] == m["created_unix"] for k, m in before.items())  # kept as is
+
+    renders.clear()
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references")
+    assert rc == 1 and len(renders) == 4
+    assert "references updated (all): 4 rendered and published, 0 kept" in out
+    again = _entries(cache)
+    assert set(again) == set(after)
+    assert all(again[k]["created_unix"] > after[k]["created_unix"] for k in after)  # replaced
+    assert not any((cache / ".staging").iterdir())
+
+
+def test_interrupted_update_leaves_the_cache_as_it_was(suite, cache, capsys, monkeypatch):
+    _check(capsys, suite, "--cache", cache)
+    before = {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()}
+    real, calls = C._render_reference, []
+
+    def interrupted(case, loaded, seed):
+        calls.append(seed)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(case, loaded, seed)
+
+    monkeypatch.setattr(C, "_render_reference", interrupted)
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--update-references")
+    assert rc == 130 and "interrupted" in err
+    assert {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()} == before
+    assert not any((cache / ".staging").iterdir())
+    assert all(ReferenceCache(cache).get(k) for k in before)
+
+
+# ---- bad input ------------------------------------------------------------------------------
+
+def test_bad_suite_exit_2_one_line(tmp_path, cache, capsys, renders):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[case]]\nname = "x"\nscene = "missing.xml"\n')
+    rc, out, err = _check(capsys, bad, "--cache", cache)
+    assert rc == 2 and out == ""
+    assert err.count("\n") == 1 and err.startswith("localshade: ") and "bad.toml" in err and "not found" in err
+    assert renders == []
+
+
+def test_bad_suite_exit_2_console_script(tmp_path):
+    """The real command: one line on stderr, no traceback, and no Mitsuba start-up needed."""
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[[case]\nname = 1\n")
+    p = subprocess.run([str(LOCALSHADE), "check", str(bad)], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count("\n") == 1 and "bad.toml: malformed TOML at line 1" in p.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--missing-only"], "--missing-only: only makes sense with --update-references"),
+    (["--jobs", "0"], "--jobs: must be >= 1"),
+    (["-k", "nothing-matches"], "-k: pattern 'nothing-matches' matches no case"),
+    (["--junit", "/nonexistent/dir/out.xml"], "does not exist"),
+])
+def test_bad_options_exit_2(suite, cache, capsys, renders, args, message):
+    rc, _, err = _check(capsys, suite, "--cache", cache, *args)
+    assert rc == 2 and message in err and err.count("\n") == 1
+    assert renders == []
+
+
+def test_report_without_report_module(suite, cache, tmp_path, capsys, monkeypatch, renders):
+    import importlib.util
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "localshade.report" else real(name, *a))
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--report", tmp_path / "rep")
+    assert rc == 2 and "--report: report support not installed" in err and renders == []
+
+
+def test_report(suite, cache, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("localshade.report")
+    import tempfile
+    (tmp_path / "tmp").mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
+    rep = tmp_path / "rep"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--report", rep)
+    assert rc == 1 and f"wrote report {rep}" in out
+    html = (rep / "index.html").read_text()
+    assert "exact-shadows" in html and "textbook-spot" in html
+    assert list((tmp_path / "tmp").iterdir()) == []            # the scratch images are gone
+
+
+def test_bad_case_is_an_error_exit_2(suite, cache, tmp_path, capsys):
+    text = suite.read_text() + ('\n[[case]]\nname = "typo"\nscene = "diffuse_point.xml"\n'
+                                'set = { shadwos = true }\n[case.fail]\nrelmse = 1\n')
+    suite.write_text(text)
+    junit = tmp_path / "out.xml"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit)
+    assert rc == 2
+    assert "typo" in out and "ERROR" in out
+    assert err.strip().splitlines() == [err.strip()]
+    assert "case 'typo'" in err and "did you mean 'shadows'" in err
+    junitparser = pytest.importorskip("junitparser")
+    xml = junitparser.JUnitXml.fromfile(str(junit))
+    ts = next(iter(xml))
+    assert ts.errors == 1 and ts.failures == 1 and ts.tests == 3
+
+
+# ---- processes ------------------------------------------------------------------------------
+
+def test_jobs_2_same_verdicts(suite, cache, capsys):
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--jobs", "2")
+    assert rc == 1
+    assert "0 hits, 4 rendered" in out
+    assert "2 cases: 1 passed, 1 failed" in out
+    assert len(_entries(cache)) == 4
+
+
+def test_two_processes_share_a_cache(suite, cache, tmp_path):
+    """Two ``check`` processes on one empty cache: both finish, every entry verifies, nothing left
+    half-written."""
+    procs = [subprocess.Popen([str(LOCALSHADE), "check", str(suite), "--cache", str(cache),
+                               "--json", str(tmp_path / f"{i}.json")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for i in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [1, 1], outs
+    c = ReferenceCache(cache)
+    keys = set()
+    for i in range(2):
+        data = json.loads((tmp_path / f"{i}.json").read_text())
+        keys |= {r["key"] for case in data["cases"] for r in case["references"]}
+        assert data["cache"]["hits"] + data["cache"]["rendered"] == 4
+    assert len(keys) == 4 and all(c.get(k) is not None for k in keys)
+    assert not c.discarded
+    assert not any((cache / ".staging").iterdir())
+    leftovers = [p for p in tmp_path.rglob("*") if ".tmp" in p.name]
+    assert leftovers == []
+
+
+def test_killed_mid_write_leaves_no_partial_files(suite, cache, tmp_path):
+    """SIGKILL while a reference is being written: no partial entry, EXR or JSON under a final name,
+    and the next run completes the cache."""
+    import signal
+    import time
+    js, junit = tmp_path / "out.json", tmp_path / "out.xml"
+    p = subprocess.Popen([str(LOCALSHADE), "check", str(suite), "--cache", str(cache), "--json", str(js),
+                          "--junit", str(junit)], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    staging = cache / ".staging"
+    deadline = time.monotonic() + 60
+    while p.poll() is None and time.monotonic() < deadline:
+        if staging.is_dir() and any(staging.iterdir()):      # a put() is writing its entry
+            break
+        time.sleep(0.001)
+    killed = p.poll() is None
+    p.send_signal(signal.SIGKILL)
+    p.wait(timeout=30)
+    c = ReferenceCache(cache)
+    for entry in c.entries():
+        assert c.get(entry.key) is not None, entry                # whole, or not there at all
+    assert not c.discarded
+    if killed:                                                # (else it finished first: whole files)
+        assert not js.exists() and not junit.exists()
+    else:
+        json.loads(js.read_text())
+    rc = main(["check", str(suite), "--cache", str(cache), "--json", str(js)])
+    assert rc == 1 and json.loads(js.read_text())["cache"]["corrupt"] == 0
+    assert len(list(c.entries())) == 4
+
+
+def test_failure_images(suite, cache, tmp_path, capsys):
+    from localshade.exr import read_exr
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--images", tmp_path / "img")
+    assert rc == 1
+    folder = tmp_path / "img" / "textbook-spot"
+    assert sorted(p.name for p in folder.iterdir()) == ["error.exr", "local.exr", "reference.exr"]
+    assert not (tmp_path / "img" / "exact-shadows").exists()
+    err = read_exr(folder / "error.exr")
+    assert {"error.Y", "flip.Y", "excluded.Y", "relmse.Y"} <= set(err.channels)
+    assert read_exr(folder / "local.exr").has_layer("diffuse")
+
+
+def test_library_api(suite, cache):
+    res = C.run_check(suite, cache=cache, pattern="textbook")
+    assert [c.name for c in res.cases] == ["textbook-spot"] and res.exit_code == 1
+    assert C.to_junit(res).startswith("<?xml")
+    assert json.loads(C.to_json(res))["cases"][0]["status"] == "fail"
+    with pytest.raises(InputError, match="--missing-only"):
+        C.run_check(suite, cache=cache, missing_only=True)
+
+
+# ---- the pytest plugin ----------------------------------------------------------------------
+# Every pytester run is a subprocess: an in-process run restores sys.modules afterwards, dropping
+# modules first imported inside it (Dr.Jit's lazily imported submodules among them), and a later
+# import of those crashes this process (infinite recursion in drjit's module __getattr__).
+
+def _plugin_dir(pytester, name="localshade_demo.toml"):
+    for scene in SCENES:
+        shutil.copy(DATA / scene, pytester.path / scene)
+    shutil.copy(DATA / "suite_pass_fail.toml", pytester.path / name)
+
+
+def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
+    from localshade.exr import read_exr
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    _plugin_dir(pytester)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-W", "ignore::DeprecationWarning")
+    result.assert_outcomes(passed=1, failed=1, warnings=2)
+    result.stdout.fnmatch_lines([
+        "*localshade case 'textbook-spot'*exceeded its fail limits*",
+        "*case*metric*value*limit*noise floor*verdict*",
+        "*textbook-spot*relmse*0.6*<= 0.01*FAIL*",
+        "*FAIL relmse 0.6*> 0.01*",
+        "*local: *localshade_demo*textbook-spot*local.exr*",
+        "*LocalshadeWarning: exact-shadows: warn limit: psnr*",
+    ])
+    out = pytester.path / ".localshade-failures" / "localshade_demo" / "textbook-spot"
+    assert sorted(p.name for p in out.iterdir()) == ["error.exr", "local.exr", "reference.exr"]
+    assert "error.Y" in read_exr(out / "error.exr").channels
+    assert not (out.parent / "exact-shadows").exists()
+
+
+def test_pytest_plugin_suite_option_and_out(pytester, cache, monkeypatch, tmp_path):
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    for scene in SCENES:
+        shutil.copy(DATA / scene, elsewhere / scene)
+    shutil.copy(DATA / "suite_pass_fail.toml", elsewhere / "ci.toml")   # name not matched by the globs
+    pytester.makepyfile(test_plain="def test_plain():\n    pass\n")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-suite", str(elsewhere / "ci.toml"),
+                                "--localshade-out", "fails", "-k", "textbook or plain")
+    result.assert_outcomes(passed=1, failed=1, deselected=1)
+    assert (pytester.path / "fails" / "ci" / "textbook-spot" / "error.exr").is_file()
+
+
+@pytest.mark.parametrize("how", ["glob", "option"])
+def test_pytest_plugin_bad_suite_is_a_collection_error(pytester, how):
+    name = "localshade_bad" if how == "glob" else "bad"
+    pytester.makefile(".toml", **{name: '[[case]]\nname = "x"\nscene = "nope.xml"\n'})
+    pytester.makepyfile(test_plain="def test_plain():\n    pass\n")
+    args = ["--localshade-suite", "bad.toml", "test_plain.py"] if how == "option" else []
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", *args)
+    result.assert_outcomes(errors=1)
+    result.stdout.fnmatch_lines([f"*localshade: *{name}.toml: case 'x' (#1): key 'scene'*not found*",
+                                 "*Interrupted: 1 error during collection*"])
+
+
+def test_pytest_plugin_does_not_import_mitsuba_without_a_suite(pytester):
+    pytester.makepyfile(test_x="""
+        import sys
+        def test_no_mitsuba(request):
+            assert request.config.pluginmanager.has_plugin("localshade")
+            assert "mitsuba" not in sys.modules and "drjit" not in sys.modules
+    """)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
+    result.assert_outcomes(passed=1)
