@@ -116,6 +116,15 @@ BAD = {
     "negative intensity": lambda d: ["render", write_scene(d / "neg.xml", intensity="-3"), "-o", d / "o.exr"],
     "negative exponent": lambda d: ["render", write_scene(d / "e.xml", bsdf="phong",
                                     bsdf_params='<float name="exponent" value="-5"/>'), "-o", d / "o.exr"],
+    "infinite exponent": lambda d: ["render", write_scene(d / "ie.xml", bsdf="phong",
+                                    bsdf_params='<float name="exponent" value="inf"/>'), "-o", d / "o.exr"],
+    "negative cone angle": lambda d: ["render", _spot(d / "cone.xml", cutoff="-10"), "-o", d / "o.exr"],
+    "nan cone angle": lambda d: ["render", _spot(d / "cone2.xml", beam="nan"), "-o", d / "o.exr"],
+    "infinite cone angle": lambda d: ["render", _spot(d / "cone3.xml", cutoff="inf"), "-o", d / "o.exr"],
+    "unsupported emitter": lambda d: ["render", _w(d / "proj.xml", SCENE.format(bsdf="diffuse", bsdf_params="", intensity="1",
+                                      extra='<emitter type="projector" id="proj"><float name="scale" value="1"/></emitter>')),
+                                      "-o", d / "o.exr"],
+    "negative warn exponent": lambda d: ["render", write_scene(d / "we.xml"), "-o", d / "o.exr", "--set", "warn_exponent=-1"],
     "nan attenuation": lambda d: ["render", write_scene(d / "a.xml"), "-o", d / "o.exr", "--set", "attenuation=nan,0,1"],
     "zero spp": lambda d: ["render", write_scene(d / "z.xml"), "-o", d / "o.exr", "--spp", "0"],
     "zero resolution": lambda d: ["render", write_scene(d / "r.xml"), "-o", d / "o.exr", "--resolution", "0x10"],
@@ -132,6 +141,16 @@ BAD = {
                             "<emitter type='point'><rgb name='intensity' value='1'/></emitter></scene>"), "-o", d / "o.exr"],
     "corrupt exr": lambda d: ["compare", _w(d / "c1.exr", "garbage"), _w(d / "c2.exr", "garbage"), "--json", d / "o.exr"],
 }
+
+
+def _spot(path, cutoff="30", beam="20"):
+    text = SCENE.format(bsdf="diffuse", bsdf_params="", intensity="1", extra="")
+    head, _, tail = text.partition('<emitter type="point" id="bulb">')
+    tail = tail.partition("</emitter>")[2]
+    spot = (f'<emitter type="spot" id="bulb"><float name="cutoff_angle" value="{cutoff}"/>'
+            f'<float name="beam_width" value="{beam}"/><rgb name="intensity" value="5"/>'
+            '<transform name="to_world"><lookat origin="0,0,4" target="0,0,0" up="0,1,0"/></transform></emitter>')
+    return _w(path, head + spot + tail)
 
 
 def _w(path, text):
