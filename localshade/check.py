@@ -837,8 +837,11 @@ def format_case(case: CaseResult) -> str:
     return "\n".join(text)
 
 
-def format_table(result: CheckResult) -> str:
-    """The one table of a run (case, metric, value, limit, noise floor, verdict) and a summary."""
+def format_table(result: CheckResult, *, show_images: bool = True) -> str:
+    """The one table of a run (case, metric, value, limit, noise floor, verdict) and a summary.
+
+    ``show_images=False`` leaves out the image paths (when they live in a scratch folder).
+    """
     out = [f"suite {result.suite}", "", _render_table(_table_rows(result.cases)), ""]
     for c in result.cases:
         for m in c.failures:
@@ -847,7 +850,7 @@ def format_table(result: CheckResult) -> str:
             out.append(f"warning  {c.name}: {m}")
         if c.error:
             out.append(f"ERROR    {c.error}")
-        for what, path in c.images.items():
+        for what, path in (c.images.items() if show_images else ()):
             out.append(f"images   {c.name}: {what} {path}")
     s = result.cache_stats
     if result.updated is not None:

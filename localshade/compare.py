@@ -653,7 +653,12 @@ def write_error_png(path, error, *, vmax: float | None = None, label: str = "|t 
         scale += f"; {clipped} pixel(s) above it shown at the top colour"
     if not m.all():
         scale += "; grey: not measured"
-    ax.set_title((title + "\n" if title else "") + scale, fontsize=7)
+    import textwrap
+    # wrap the caption to the figure's width (a long scale line was cut off on small images)
+    width_chars = max(28, int((img_w + 1.8) * 72 / 7 * 0.55 * 2))
+    caption = "\n".join(textwrap.wrap(scale, width=width_chars))
+    ax.set_title((title + "\n" if title else "") + caption, fontsize=7)
+    cbar.ax.yaxis.get_offset_text().set_fontsize(6)
     with atomic.atomic_path(path) as tmp:
         fig.savefig(tmp, format="png")
     return vmax

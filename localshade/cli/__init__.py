@@ -19,6 +19,7 @@ import sys
 
 #: name -> module; order is the order of ``localshade --help``.
 COMMANDS = {
+    "demo": "localshade.cli.demo",
     "render": "localshade.cli.render",
     "reference": "localshade.cli.reference",
     "compare": "localshade.cli.compare",

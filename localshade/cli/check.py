@@ -101,7 +101,7 @@ def run(args) -> int:
         result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
                            missing_only=args.missing_only, pattern=args.pattern or None,
                            out_dir=out_dir, images=images, on_case=on_case)
-        print(format_table(result))
+        print(format_table(result, show_images=scratch is None))
         if args.junit:
             write_junit(result, args.junit)
         if args.json:
