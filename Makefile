@@ -36,6 +36,7 @@ test-fast: setup
 	$(PY) -m pytest -q -m "not slow and not browser"
 
 -include benchmarks/bench.mk
+bench bench-quick: setup
 
 clean:
 	rm -rf $(VENV) .pytest_cache reports/demo

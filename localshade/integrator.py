@@ -25,6 +25,17 @@ reading the local scene description built once per render by
    * - ``per_light``
      - boolean
      - write one ``light_<id>.R/G/B`` layer per light (``false``)
+   * - ``bypass_film``
+     - boolean
+     - at 1 spp with a box filter, write the developed image straight from the sampling kernel
+       instead of through the film's image block (``false``; :func:`~localshade.render.make_local_integrator`
+       turns it on).  The result is bit-identical to Mitsuba's film at 1 spp (every pixel receives
+       one sample of weight 1, so the film computes ``(0 + v) / 1``); it skips one atomic add per
+       channel per sample, the clearing of the film storage and the develop pass, which for the
+       23+ channels of a local render cost more than the shading.  The film's own storage is
+       left empty, so ``film.bitmap()`` / ``film.write()`` show nothing: leave it off when a
+       caller (e.g. the ``mitsuba`` executable) writes the film instead of using the returned
+       tensor.  Other spp, filters and films always go through the film.
 
 Output (per sample, averaged by the film's box filter):  beauty radiance
 :math:`L = \\tfrac1π[K_a I_a + \\sum_l V_l I'_l (K_d (N·L)^+ + K_s s_l)] + L_e`, where
@@ -79,13 +90,14 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         name = props.get("model", "physical")
         overrides = {}
         for key in props.keys():
-            if key in ("model", "unsupported", "per_light", "hide_emitters", "max_depth"):
+            if key in ("model", "unsupported", "per_light", "hide_emitters", "max_depth", "bypass_film"):
                 continue
             overrides[key] = props.get(key)
         self.model: LocalModel = config.apply_overrides(config.preset(name), overrides)
         self.unsupported = props.get("unsupported", "error")
         self.per_light = bool(props.get("per_light", False))
         self.hide = bool(props.get("hide_emitters", False))
+        self.bypass_film = bool(props.get("bypass_film", False))
         self.desc: LocalScene | None = None
         self._prepared_for = None
         self.label = "<scene>"
@@ -142,7 +154,96 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
         self.prepare(scene, s)
-        return super().render(scene, sensor, seed, spp, develop, evaluate)
+        if not (self.bypass_film and develop and self._film_bypass_applies(s, spp)):
+            return super().render(scene, sensor, seed, spp, develop, evaluate)
+        channels = self._developed_channels(scene, s, seed)
+        width, height = (int(x) for x in s.film().crop_size())
+        image = dr.empty(mi.Float, width * height * len(channels))
+        dr.scatter(image, mi.ArrayXf(channels), dr.arange(mi.UInt32, width * height))  # interleaved
+        result = mi.TensorXf(image, (height, width, len(channels)))
+        if evaluate:
+            dr.eval(result)
+            dr.sync_thread()
+        return result
+
+    def render_channels(self, scene, sensor=0, seed=0, spp=0):
+        """Render one sample per pixel; return the developed film channels as planar arrays.
+
+        The channels are those of :meth:`render`'s tensor (``R, G, B, [A]``, then
+        :meth:`aov_names`), each a row-major ``mi.Float`` of ``width × height`` values, evaluated,
+        bit-identical to ``render(...)[..., k]``.  Returns ``None`` where the film bypass does not
+        apply (spp > 1, another filter or film; see ``bypass_film``): then call :meth:`render`.
+        A caller that wants one array per channel (a Frame) saves the transposition of the
+        interleaved tensor, which at 1024² costs more than the render.
+        """
+        s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
+        self.prepare(scene, s)
+        if not self._film_bypass_applies(s, spp):
+            return None
+        channels = self._developed_channels(scene, s, seed)
+        dr.eval(*channels)
+        dr.sync_thread()
+        return channels
+
+    # ---- 1-spp renders without the film's image block (``bypass_film``) -----------------
+    @staticmethod
+    def _film_bypass_applies(sensor, spp) -> bool:
+        """True where :meth:`_developed_channels` reproduces Mitsuba's film bit for bit."""
+        film = sensor.film()
+        n = int(spp) if spp else int(sensor.sampler().sample_count())
+        return (n == 1 and mi.variant().startswith("llvm") and mi.is_rgb
+                and film.class_name() == "HDRFilm" and film.rfilter().is_box_filter()
+                and not film.sample_border()
+                and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
+                and re.search(r"pixel_format = rgba?,", str(film)) is not None)
+
+    def _developed_channels(self, scene, sensor, seed) -> list:
+        """Mitsuba's ``SamplingIntegrator::render`` + ``render_sample`` + ``HDRFilm::develop`` for
+        one sample per pixel and a box filter: the developed value of every film channel.
+
+        Sample ``i`` is pixel ``i`` (row-major), seeded as Mitsuba seeds it, so the rays and
+        values are Mitsuba's own.  The film would store ``0 + v`` (an atomic add into cleared
+        storage) with weight 1 and develop ``(0 + v) / 1``: that is ``v`` except that ``-0``
+        becomes ``+0``, which the ``select`` below reproduces.
+        """
+        film, sampler = sensor.film(), sensor.sampler()
+        sampler.set_sample_count(1)
+        film.prepare(self.aov_names())
+        size = film.crop_size()
+        width, height = int(size[0]), int(size[1])
+        n = width * height
+        sampler.set_samples_per_wavefront(1)
+        sampler.seed(seed, n)
+
+        # ---- Sample positions and camera rays (as render_sample) ----
+        idx = dr.arange(mi.UInt32, n)
+        row = idx // width
+        pixel = mi.Vector2i(mi.Int32(idx - row * width), mi.Int32(row)) + mi.Vector2i(film.crop_offset())
+        scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
+        offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+        sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
+        aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+        time = mi.Float(sensor.shutter_open())
+        if sensor.shutter_open_time() > 0.0:
+            time += sampler.next_1d(True) * sensor.shutter_open_time()
+        ray, ray_weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+        if ray.has_differentials:
+            ray.scale_differential(1.0)
+
+        # ---- Sample, then the film's channels R, G, B, [A], AOVs (the weight is 1) ----
+        L, valid, aovs = self.sample(scene, sampler, ray, None, True)
+        rgb = mi.Color3f(ray_weight * L)
+        channels = [rgb[0], rgb[1], rgb[2]]
+        if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
+            channels.append(dr.select(valid, mi.Float(1.0), mi.Float(0.0)))
+        channels += aovs
+        developed = []
+        for value in channels:
+            value = mi.Float(value)
+            if dr.width(value) != n:                                 # a literal: one value per pixel
+                value = value + dr.zeros(mi.Float, n)
+            developed.append(dr.select(value == 0.0, 0.0, value))   # -0 -> +0, as 0 + v
+        return developed
 
     # ---- per-sample evaluation -----------------------------------------------------------
     def sample(self, scene, sampler, ray, medium=None, active=True):
@@ -191,7 +292,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         else:
             # ---- Ambient: once, not per light ----
             if model.ambient == "constant":
-                ia = mi.Color3f(*desc.ambient) + model.ambient_intensity
+                ia = dr.opaque(mi.Color3f, desc.ambient) + model.ambient_intensity
                 ka = kd if model.ambient_ka == "diffuse" else kd + ks
                 ambient = dr.select(lit, INV_PI * ka * ia, 0.0)
             # ---- Direct terms, one light at a time (unrolled) ----
@@ -201,9 +302,9 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
                 vis = mi.Bool(lit)
                 if model.shadows:
                     if light.kind == "directional":
-                        shadow_ray = si.spawn_ray(-mi.Vector3f(*light.direction))
+                        shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
                     else:
-                        shadow_ray = si.spawn_ray_to(mi.Point3f(*light.position))
+                        shadow_ray = si.spawn_ray_to(dr.opaque(mi.Point3f, light.position))
                     vis &= ~scene.ray_test(shadow_ray, lit)
                 c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
                 c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)

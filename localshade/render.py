@@ -31,10 +31,12 @@ PASS_SEED_STRIDE = 1_000_003
 def _interrupts():
     """Record Ctrl-C during a render pass.
 
-    Mitsuba's own SIGINT handler cancels the render and returns a *partial* image, then passes
-    the signal on; a KeyboardInterrupt raised inside its custom op would surface as some other
-    error.  So the signal is recorded here and raised once the pass has returned, and the
-    partial image is never used.
+    Mitsuba's own SIGINT handler (installed around every ``Integrator.render`` call) cancels
+    the render and returns a *partial* image, then passes the signal on — except when the
+    calls nest (a Python ``render`` override calling ``super().render``), where the signal is
+    lost and only ``integrator.should_stop()`` tells.  A KeyboardInterrupt raised inside its
+    custom op would surface as some other error.  So the signal is recorded here, both are
+    checked once the pass has returned, and the partial image is never used.
     """
     flag: list = []
     if threading.current_thread() is not threading.main_thread():
@@ -74,14 +76,20 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     import mitsuba as mi
     schedule = pass_schedule(loaded.resolution, loaded.spp)
     if len(schedule) == 1 and channel_names is not None:
-        frame = _render_planar(loaded, integrator, spp=schedule[0], seed=seed, channel_names=channel_names)
+        with _interrupts() as interrupted:
+            frame = _render_planar(loaded, integrator, spp=schedule[0], seed=seed, channel_names=channel_names)
+        if interrupted or integrator.should_stop():
+            raise KeyboardInterrupt
         if frame is not None:
             return frame
-    # one pass: keep float32 (float64 and back, /1, is the identity; it cost ~0.5 s at 1024²)
-    dtype = np.float32 if len(schedule) == 1 else np.float64
+    # Passes accumulate on the device, in float64 when there are several (the same float32 ->
+    # float64 conversions, sums in pass order, division and rounding to float32 as NumPy did on
+    # the host): no per-pass host copy of the whole film.
+    multi = len(schedule) > 1
     acc = None
+    shape = None
     bar = None
-    if progress and len(schedule) > 1:
+    if progress and multi:
         from tqdm import tqdm
         bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
     try:
@@ -89,25 +97,42 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
             with _interrupts() as interrupted:
                 img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
                                 seed=seed + i * PASS_SEED_STRIDE)
-            if interrupted:
+                shape = tuple(img.shape)
+                a = mi.Float64(img.array) if multi else mi.Float(img.array)
+                acc = a if acc is None else acc + a
+                dr.eval(acc)                      # the pass renders here
+            # Mitsuba's own handler may have taken the signal: it cancels the integrator
+            if interrupted or integrator.should_stop():
                 raise KeyboardInterrupt
-            a = np.array(img, dtype=dtype)
-            acc = a if acc is None else acc + a
             if bar is not None:
                 bar.update(1)
     finally:
         if bar is not None:
             bar.close()
+    if multi:
+        acc = mi.Float(acc / len(schedule))
     dr.sync_thread()
-    if len(schedule) > 1:
-        acc = (acc / len(schedule)).astype(np.float32)
     if channel_names is None:
         bmp = loaded.sensor.film().bitmap()
         st = bmp.struct_()
         channel_names = [st[i].name for i in range(len(st))]
-    if len(channel_names) != acc.shape[2]:
-        raise RuntimeError(f"film has {acc.shape[2]} channels but {len(channel_names)} names")
-    return Frame({name: acc[..., i] for i, name in enumerate(channel_names)})
+    if len(channel_names) != shape[2]:
+        raise RuntimeError(f"film has {shape[2]} channels but {len(channel_names)} names")
+    planes = _planes(acc, shape)
+    return Frame({name: planes[i] for i, name in enumerate(channel_names)})
+
+
+def _planes(values, shape):
+    """An interleaved H×W×C Dr.Jit array → a C×H×W NumPy array (transposed on the device,
+    one contiguous array per channel; NumPy's strided copies of each channel cost more)."""
+    import drjit as dr
+    import mitsuba as mi
+    h, w, c = shape
+    n = h * w
+    idx = dr.arange(mi.UInt32, n * c)
+    channel = idx // n
+    planar = dr.gather(mi.Float, values, (idx - channel * n) * c + channel)
+    return np.array(planar, dtype=np.float32).reshape(c, h, w)
 
 
 def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, channel_names: list[str]):

@@ -99,7 +99,7 @@ def test_ctrl_c_leaves_no_partial_file(tmp_path):
     scene.write_text("""<scene version="3.0.0">
       <sensor type="perspective"><float name="fov" value="40"/>
         <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
-        <sampler type="independent"><integer name="sample_count" value="256"/></sampler>
+        <sampler type="independent"><integer name="sample_count" value="4096"/></sampler>
         <film type="hdrfilm"><integer name="width" value="1024"/><integer name="height" value="1024"/></film>
       </sensor>
       <shape type="sphere"><bsdf type="diffuse"/></shape>
@@ -118,3 +118,54 @@ def test_ctrl_c_leaves_no_partial_file(tmp_path):
     assert p.returncode == 130, err
     assert "interrupted" in err and "Traceback" not in err
     assert sorted(x.name for x in tmp_path.iterdir()) == ["big.xml"]
+
+
+BIG_SCENE = """<scene version="3.0.0">
+  <sensor type="perspective"><float name="fov" value="40"/>
+    <transform name="to_world"><lookat origin="0,0,5" target="0,0,0" up="0,1,0"/></transform>
+    <sampler type="independent"><integer name="sample_count" value="4096"/></sampler>
+    <film type="hdrfilm"><integer name="width" value="1024"/><integer name="height" value="1024"/></film>
+  </sensor>
+  <shape type="sphere" id="ball"><bsdf type="diffuse"/></shape>
+  <emitter type="point" id="bulb"><point name="position" x="1" y="1" z="3"/><rgb name="intensity" value="10"/></emitter>
+</scene>"""
+
+
+def _interrupt(args, cwd, wait=6.0):
+    p = subprocess.Popen([sys.executable, "-m", "localshade", *args], cwd=cwd, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(wait)
+    p.send_signal(signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=180)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        raise
+    return p.returncode, err
+
+
+def _partial_files(root):
+    return [p for p in root.rglob("*") if p.is_file() and (".tmp" in p.name or p.name.startswith("."))
+            and ".locks" not in p.parts]
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_check(tmp_path):
+    (tmp_path / "big.xml").write_text(BIG_SCENE)
+    (tmp_path / "suite.toml").write_text('[[case]]\nname = "big"\nscene = "big.xml"\n[case.fail]\nrelmse = 1\n')
+    code, err = _interrupt(["check", "suite.toml", "--json", "out.json", "--junit", "out.xml", "--cache", "cache"],
+                           tmp_path)
+    assert code == 130, err
+    assert not (tmp_path / "out.json").exists() and not (tmp_path / "out.xml").exists()
+    assert _partial_files(tmp_path) == []
+    cache = tmp_path / "cache"
+    assert not cache.exists() or not list(cache.glob("??/*/reference.exr"))
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_study(tmp_path):
+    (tmp_path / "big.xml").write_text(BIG_SCENE)
+    (tmp_path / "s.toml").write_text('[study]\nname = "big"\nscenes = ["big.xml"]\n[grid]\nmodel = ["textbook", "physical"]\n')
+    code, err = _interrupt(["study", "s.toml", "--out", "out"], tmp_path)
+    assert code == 130, err
+    assert _partial_files(tmp_path) == []
