@@ -23,10 +23,14 @@ Modules (one concept each):
 ``render`` / ``reference``  render a scene locally / with Mitsuba ``direct`` into a Frame
 ``frame`` / ``exr``         the Frame (beauty + layers) and its EXR input/output
 ``metrics`` / ``compare``   image metrics and reference-vs-test comparisons
+``tessellation``            analytic spheres → UV-sphere meshes (for flat and Gouraud)
 ``ladder``                  the exactness ladder (departures attributed term by term)
 ``suite`` / ``cache``       CI suite files, the reference cache
 ``check``                   apply suite thresholds; JUnit/JSON output
-``study`` / ``report``      parameter sweeps and static HTML reports
+``pytest_plugin``           suite cases as pytest items
+``study`` / ``study_plots`` parameter sweeps and their plots
+``report``                  static HTML reports
+``cli``                     the ``localshade`` command (one module per subcommand)
 ==========================  =====================================================================
 """
 __version__ = "0.1.0"
