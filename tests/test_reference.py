@@ -19,7 +19,7 @@ def three_light_scene(mi, size=40, jitter=True):
     return {"type": "scene", "sensor": s,
             "floor": {"type": "rectangle", "to_world": T().scale(3), "bsdf": phong((0.5, 0.5, 0.5), (0.2, 0.2, 0.2), 20)},
             "ball": {"type": "sphere", "to_world": T().translate([0, 0, 1]) @ T().scale(0.8),
-                     "bsdf": phong((0.2, 0.4, 0.7), (0.5, 0.5, 0.5), 120)},
+                     "bsdf": phong((0.2, 0.4, 0.6), (0.3, 0.3, 0.3), 120)},
             "bulb": {"type": "point", "position": [2, -1, 3], "intensity": {"type": "rgb", "value": [20, 15, 10]}},
             "sun": {"type": "directional", "direction": [-1, 0.5, -1], "irradiance": {"type": "rgb", "value": 0.7}},
             "spot": {"type": "spot", "cutoff_angle": 25, "beam_width": 15, "intensity": {"type": "rgb", "value": 40},
