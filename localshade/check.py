@@ -55,8 +55,6 @@ into a pass.
 from __future__ import annotations
 
 import dataclasses
-import json
-import math
 import os
 import platform
 import re
@@ -70,6 +68,7 @@ from pathlib import Path
 from typing import Callable, Iterable
 
 from . import __version__, atomic
+from .jsonio import dumps, format_number, jsonable
 from .cache import ReferenceCache, current_versions, reference_key, scene_fingerprint, scene_files
 from .errors import InputError
 from .suite import Case, Suite, load_suite, select
@@ -487,13 +486,13 @@ def _judge(case: Case, reference, noise, local, cmp) -> tuple[list[Row], list[st
     for row in rows:
         if row.verdict in ("fail", "warn"):
             op = "<" if row.higher_is_better else ">"
-            msg = f"{row.name} {_num(row.value)} {op} {row.limit:g}"
+            msg = f"{row.name} {format_number(row.value)} {op} {row.limit:g}"
             (failures if row.verdict == "fail" else warnings).append(msg if row.verdict == "fail"
                                                                      else f"warn limit: {msg}")
         if row.below_noise_floor:
             rel = "above" if row.higher_is_better else "below"
             warnings.append(f"{row.kind} limit {row.name} {row.limit_text.split(' (')[0]} is {rel} the noise floor "
-                            f"{_num(row.noise_floor)}: a perfect local model could not meet it reliably")
+                            f"{format_number(row.noise_floor)}: a perfect local model could not meet it reliably")
     if not case.fail:
         warnings.append("the case has no fail limits: it can never fail")
     return rows, failures, warnings
@@ -564,7 +563,7 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
         res.rows, res.failures, warnings = _judge(case, reference, noise, local, cmp)
         res.warnings += warnings
         res.status = FAIL if res.failures else PASS
-        res.comparison = _jsonable(cmp.to_dict())
+        res.comparison = jsonable(cmp.to_dict())
         if out_dir is not None and (images == "all" or (images == "failures" and res.status == FAIL)):
             res.images = _write_images(Path(out_dir), case, reference, local, cmp, res.references[0].path)
     except InputError as exc:
@@ -777,15 +776,6 @@ def run_check(suite: Suite | str | os.PathLike, *, cache: ReferenceCache | str |
 
 # ---- text table ------------------------------------------------------------------------------
 
-def _num(v) -> str:
-    if v is None:
-        return "—"
-    v = float(v)
-    if math.isnan(v):
-        return "nan"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.4g}"
 
 
 _VERDICT = {"pass": "pass", "fail": "FAIL", "warn": "WARN", "skip": "n/a"}
@@ -806,7 +796,7 @@ def _table_rows(cases: Iterable[CaseResult]) -> list[tuple[str, ...]]:
                 verdict += " (limit beyond noise floor)"
             if r.note:
                 verdict += f" ({r.note})"
-            lines.append((c.name, r.name, _num(r.value), r.limit_text, _num(r.noise_floor), verdict))
+            lines.append((c.name, r.name, format_number(r.value), r.limit_text, format_number(r.noise_floor), verdict))
     return lines
 
 
@@ -870,33 +860,9 @@ def format_table(result: CheckResult, *, show_images: bool = True) -> str:
 
 # ---- JUnit and JSON --------------------------------------------------------------------------
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
-        return obj
-    if isinstance(obj, int):
-        return int(obj)
-    if isinstance(obj, float) or hasattr(obj, "dtype"):
-        try:
-            v = float(obj)
-        except (TypeError, ValueError):
-            return obj.tolist() if hasattr(obj, "tolist") else str(obj)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    if isinstance(obj, os.PathLike):
-        return os.fspath(obj)
-    return obj
-
-
 def to_json(result: CheckResult, *, indent: int | None = 2) -> str:
     """The run as JSON (strict: non-finite numbers are the strings ``"inf"``, ``"-inf"``, ``"nan"``)."""
-    return json.dumps(_jsonable(result.to_dict()), indent=indent, allow_nan=False, ensure_ascii=False) + "\n"
+    return dumps(result.to_dict(), indent=indent)
 
 
 def to_junit(result: CheckResult) -> str:

@@ -59,7 +59,6 @@ colour bar and its stated scale, matplotlib Agg, atomic).
 """
 from __future__ import annotations
 
-import json
 import math
 import numbers
 import os
@@ -70,6 +69,7 @@ import numpy as np
 
 from . import atomic, metrics
 from .errors import InputError
+from .jsonio import dumps
 from .frame import RGB, Frame
 
 __all__ = [
@@ -219,26 +219,9 @@ class Comparison:
         Strict JSON has no infinities: non-finite numbers are written as the strings ``"inf"``,
         ``"-inf"`` and ``"nan"`` (``float("inf")`` reads them back).
         """
-        return json.dumps(_jsonable(self.to_dict()), indent=indent, allow_nan=False, ensure_ascii=False) + "\n"
+        return dumps(self.to_dict(), indent=indent)
 
 
-def _jsonable(obj):
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return obj
 
 
 # ---- checks on frames ----------------------------------------------------------------------------

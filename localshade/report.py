@@ -58,6 +58,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from . import atomic
+from .jsonio import number
 from .errors import InputError
 
 __all__ = ["CaseRecord", "write_case_report", "write_check_report", "write_study_report", "publish_folder",
@@ -157,13 +158,6 @@ def _u(rel: str) -> str:
     return _e(urllib.parse.quote(rel))
 
 
-def _num(v) -> float:
-    if v is None:
-        return math.nan
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
 
 
 def _fmt(v) -> str:
@@ -172,7 +166,7 @@ def _fmt(v) -> str:
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     if isinstance(v, (float, np.floating)) or (isinstance(v, str) and v in ("inf", "-inf", "nan")):
-        x = _num(v)
+        x = number(v)
         if math.isnan(x):
             return "—"
         if math.isinf(x):
@@ -413,11 +407,11 @@ def _metric_table(cmp: dict) -> str:
                 better, formula = spec.better, formulas.get(m, spec.formula)
             except ValueError:
                 better, formula = "", formulas.get(m, "")
-            x = _num(v)
+            x = number(v)
             cls = ""
             cells = f"<td>{_e(lay)}</td><td>{_e(m)}</td><td class=\"n\">{_e(_fmt(v))}</td>"
             if has_nf:
-                f = _num(nvals.get(m)) if m in nvals else math.nan
+                f = number(nvals.get(m)) if m in nvals else math.nan
                 ratio = (x / f if better == "lower" and math.isfinite(x) and math.isfinite(f) and f != 0
                          else math.nan)
                 if math.isfinite(x) and math.isfinite(f):
@@ -484,7 +478,7 @@ def _ladder_html(ladder, assets: _Assets, rel_dir: str, title: str) -> str:
     body, prev = [], None
     for r in rungs:
         m = r.get("metrics") or {}
-        rel = _num(m.get("relmse"))
+        rel = number(m.get("relmse"))
         d = "" if prev is None or not (math.isfinite(rel) and math.isfinite(prev)) else f"{rel - prev:+.3e}"
         body.append(f"<tr><td>{_e(r.get('name'))}</td><td>{_e(r.get('change', ''))}</td>"
                     + "".join(f'<td class="n">{_e(_fmt(m.get(k)))}</td>' for k in keys)

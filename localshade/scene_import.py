@@ -24,7 +24,7 @@ import numpy as np
 from .config import LocalModel
 from .errors import InputError, UnsupportedError
 from .materials import map_bsdf
-from .scene_description import Light, LocalScene, Material, MeshData, ShapeInfo
+from .scene_description import Light, LocalScene, MeshData, ShapeInfo
 from .scenes import LoadedScene
 
 
@@ -137,7 +137,6 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel):
 
 def _area_points(mi, shape, L, eid, k, common):
     """k×k stratified points on ``shape``, each an I(θ) = L·A/k²·cosθ one-sided point light."""
-    import drjit as dr
     j, i = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     u = ((i.reshape(-1) + 0.5) / k).astype(np.float32)
     v = ((j.reshape(-1) + 0.5) / k).astype(np.float32)

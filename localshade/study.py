@@ -136,6 +136,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from . import atomic
+from .jsonio import dumps, jsonable, number
 from .config import PRESETS, LocalModel, apply_overrides, preset
 from .errors import InputError
 
@@ -714,7 +715,7 @@ def cell_task(spec: dict, ref: dict) -> dict:
     t1 = time.perf_counter()
     cmp = compare_frames(reference, local, layers=layers, noise_floor=noise)
     t2 = time.perf_counter()
-    return {"hash": spec["hash"], "comparison": _jsonable(cmp.to_dict()), "local": local,
+    return {"hash": spec["hash"], "comparison": jsonable(cmp.to_dict()), "local": local,
             "seconds": {"local": t1 - t0, "compare": t2 - t1}, "host": _host(), "variant": runtime.variant()}
 
 
@@ -726,7 +727,7 @@ def ladder_task(spec: dict, ref: dict) -> dict:
     rungs, _ = run_ladder(spec["scene"], spp=spec["spp"], seed=spec["seed"], resolution=spec["resolution"],
                           unsupported=spec["unsupported"], shading=spec["shading"], params=dict(spec["params"]),
                           reference=_frame(ref["reference"]))
-    return {"hash": spec["hash"], "rungs": [{"name": r.name, "change": r.change, "metrics": _jsonable(r.metrics)}
+    return {"hash": spec["hash"], "rungs": [{"name": r.name, "change": r.change, "metrics": jsonable(r.metrics)}
                                             for r in rungs],
             "seconds": time.perf_counter() - t0, "host": _host()}
 
@@ -753,40 +754,10 @@ class StudyResult:
         return self.records.get(cell.hash)
 
 
-def _jsonable(obj):
-    import numpy as np
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (bool, np.bool_)):
-        return bool(obj)
-    if isinstance(obj, (int, np.integer)):
-        return int(obj)
-    if isinstance(obj, (float, np.floating)):
-        v = float(obj)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    if isinstance(obj, Path):
-        return str(obj)
-    return obj
 
 
-def _num(v) -> float:
-    """A JSON value back to a float (``"inf"`` → inf); None → nan."""
-    if v is None:
-        return math.nan
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return math.nan
 
 
-def _dump(obj) -> str:
-    return json.dumps(_jsonable(obj), indent=2, allow_nan=False, ensure_ascii=False) + "\n"
 
 
 def _read_record(path: Path, expect_hash: str) -> dict | None:
@@ -820,8 +791,8 @@ def tidy_rows(study: Study, cells: list[Cell], records: Mapping[str, dict]) -> l
                 for a in study.axes:
                     row[a.key] = _show_value(cell.value(a.key)) if isinstance(cell.value(a.key), list) \
                         else cell.value(a.key)
-                row.update({"layer": lay, "metric": m, "value": _num(vals[m]),
-                            "noise_floor": _num(nvals[m]) if m in nvals else None,
+                row.update({"layer": lay, "metric": m, "value": number(vals[m]),
+                            "noise_floor": number(nvals[m]) if m in nvals else None,
                             "better": M.spec(m).better})
                 rows.append(row)
     return rows
@@ -894,7 +865,7 @@ def run_study(study: Study, out: str | os.PathLike, *, jobs: int = 1, scheduler=
     cells = expand(study)
     for sub in ("cells", "references", "ladders", "plots"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    atomic.write_text(out / "study.json", _dump({"format": FORMAT, "study": study.settings(), "cells": [
+    atomic.write_text(out / "study.json", dumps({"format": FORMAT, "study": study.settings(), "cells": [
         {"hash": c.hash, "reference_key": c.reference_key, "scene": c.scene_label,
          "values": {k: v for k, v in c.values}, "params": dict(c.params)} for c in cells]}))
     res = StudyResult(study=study, out=out, cells=cells, records={})
@@ -968,8 +939,8 @@ def run_study(study: Study, out: str | os.PathLike, *, jobs: int = 1, scheduler=
         if study.save_images and result.get("local") is not None:
             from .exr import write_exr
             write_exr(out / "cells" / f"{c.hash}.exr", result["local"])
-        atomic.write_text(out / "cells" / f"{c.hash}.json", _dump(rec))
-        res.records[c.hash] = json.loads(_dump(rec))
+        atomic.write_text(out / "cells" / f"{c.hash}.json", dumps(rec))
+        res.records[c.hash] = json.loads(dumps(rec))
         res.rendered["cells"] += 1
 
     def on_ladder(spec, result):
@@ -977,8 +948,8 @@ def run_study(study: Study, out: str | os.PathLike, *, jobs: int = 1, scheduler=
                "params": dict(spec["params"]), "shading": spec["shading"], "reference_key": spec["reference_key"],
                "rungs": result["rungs"], "seconds": result["seconds"], "host": result["host"],
                "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
-        atomic.write_text(out / "ladders" / f"{spec['hash']}.json", _dump(rec))
-        res.ladders.append(json.loads(_dump(rec)))
+        atomic.write_text(out / "ladders" / f"{spec['hash']}.json", dumps(rec))
+        res.ladders.append(json.loads(dumps(rec)))
         res.rendered["ladders"] += 1
 
     def on_failure(what: str, h: str | None, exc: BaseException):
@@ -1004,10 +975,10 @@ def run_study(study: Study, out: str | os.PathLike, *, jobs: int = 1, scheduler=
     res.ladders.sort(key=lambda r: order.get(r["hash"], 0))
     res.rows = tidy_rows(study, cells, res.records)
     atomic.write_text(out / "results.csv", _csv_text(study, res.rows))
-    atomic.write_text(out / "results.json", _dump({"format": FORMAT, "study": study.settings(),
+    atomic.write_text(out / "results.json", dumps({"format": FORMAT, "study": study.settings(),
                                                   "columns": _columns(study), "rows": res.rows}))
     if res.failures:
-        atomic.write_text(out / "failures.json", _dump(res.failures))
+        atomic.write_text(out / "failures.json", dumps(res.failures))
     elif (out / "failures.json").exists():
         (out / "failures.json").unlink()
     from . import study_plots

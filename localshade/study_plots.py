@@ -61,7 +61,7 @@ def _label(cell, keys) -> str:
 
 
 def _metric_value(rec, metric, key="metrics"):
-    from .study import _num
+    from .jsonio import number as _num
     table = rec.get(key) or {}
     return _num(table.get(metric)) if metric in table else math.nan
 
@@ -225,7 +225,7 @@ def ladder_figure(rungs, title: str):
     """Bars of the beauty relMSE of each rung (log scale); ``rungs`` are dicts ``{name, metrics}``
     or :class:`~localshade.ladder.Rung` objects.  Returns the matplotlib Figure."""
     from .ladder import EXACT_RELMSE
-    from .study import _num
+    from .jsonio import number as _num
     names = [r["name"] if isinstance(r, dict) else r.name for r in rungs]
     vals = np.array([_num((r["metrics"] if isinstance(r, dict) else r.metrics).get("relmse")) for r in rungs])
     fig = _figure(6.4, max(2.2, 0.4 * len(rungs) + 1.2))

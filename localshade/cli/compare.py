@@ -17,6 +17,12 @@ import os
 from pathlib import Path
 
 from ..errors import InputError
+from ..jsonio import format_number
+
+
+def _fmt(v) -> str:
+    return format_number(v, 6)
+
 
 HELP = "compare a test EXR with a reference EXR (MAE, RMSE, relMSE, SMAPE, PSNR, FLIP, ...)"
 
@@ -113,15 +119,6 @@ def _check_outputs(outputs: dict[str, Path], inputs: dict[str, Path]) -> None:
 
 # ---- output --------------------------------------------------------------------------------------
 
-def _fmt(v) -> str:
-    if v is None:
-        return "—"
-    v = float(v)
-    if math.isnan(v):
-        return "nan"
-    if math.isinf(v):
-        return "inf" if v > 0 else "-inf"
-    return f"{v:.6g}"
 
 
 def _table(cmp) -> str:
