@@ -226,7 +226,7 @@ def test_specular_models_hand_values(mi):
 
 
 def test_negative_cosine_gives_zero_and_metal_plastic_tint(mi):
-    scene = {"type": "scene", "sensor": ortho_sensor(mi, 24), "ball": {"type": "sphere", "bsdf": phong_bsdf((0.2, 0.1, 0.0), (0.9, 0.6, 0.1), 30)},
+    scene = {"type": "scene", "sensor": ortho_sensor(mi, 24), "ball": {"type": "sphere", "bsdf": phong_bsdf((0.05, 0.05, 0.0), (0.9, 0.6, 0.1), 30)},
              "sun": {"type": "directional", "direction": [0, 0, 1], "irradiance": {"type": "rgb", "value": 1.0}}}
     f = render(mi, scene)  # light from behind the sphere as seen from the camera
     assert np.all(f.layer("diffuse") == 0) and np.all(f.layer("specular") == 0)
