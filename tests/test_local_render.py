@@ -37,7 +37,8 @@ def test_lambert_sphere_directional_closed_form(mi):
              "sun": {"type": "directional", "direction": [-1, -1, -2], "irradiance": {"type": "rgb", "value": E}}}
     f = render(mi, scene)
     P = f.layer("P")
-    n = P / np.linalg.norm(P, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore"):  # background pixels have P = 0
+        n = P / np.linalg.norm(P, axis=-1, keepdims=True)
     to_light = -np.array([-1, -1, -2]) / math.sqrt(6)
     cos = np.maximum(n @ to_light, 0)
     m = covered(f) & (cos > 0.05)  # below, float32 normals dominate the relative error
@@ -55,7 +56,8 @@ def test_lambert_sphere_point_closed_form(mi):
              "bulb": {"type": "point", "position": L.tolist(), "intensity": {"type": "rgb", "value": I}}}
     f = render(mi, scene)
     P = f.layer("P").astype(np.float64)
-    n = P / np.linalg.norm(P, axis=-1, keepdims=True)
+    with np.errstate(invalid="ignore"):  # background pixels have P = 0
+        n = P / np.linalg.norm(P, axis=-1, keepdims=True)
     d = L - P
     dist = np.linalg.norm(d, axis=-1)
     cos = np.maximum(np.einsum("ijk,ijk->ij", n, d / dist[..., None]), 0)
