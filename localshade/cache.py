@@ -16,7 +16,7 @@ Layout
       ab/ab12…ef/             one entry per key (the first two hex digits group them)
         reference.exr         the reference render
         meta.json             provenance: key, scene, settings, versions, created, sha256, bytes
-      .staging/<key>.XXXX/    entries being written (renamed into place when complete)
+      .staging/<key>.<random>/ entries being written (renamed into place when complete)
       .locks/<key>.lock       per-key flock(2) files (kept; they are empty)
       .trash/                 corrupt or pruned entries on their way out
 
