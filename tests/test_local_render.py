@@ -367,3 +367,26 @@ def test_unlit_is_albedo(mi):
     f = render(mi, scene, sets=["shading=unlit"])
     m = covered(f)
     np.testing.assert_allclose(f.rgb[m], np.broadcast_to(RHO, f.rgb[m].shape), rtol=1e-6)
+
+
+def test_plugin_from_properties_matches_reference(mi):
+    """``<integrator type="local_phong">`` with string properties, rendered by plain mi.render."""
+    T = mi.ScalarTransform4f
+    scene = mi.load_dict({"type": "scene", "sensor": persp_sensor(mi, 24),
+                          "ball": {"type": "sphere", "bsdf": phong_bsdf((0.4, 0.4, 0.4), (0.3, 0.3, 0.3), 30)},
+                          "floor": {"type": "rectangle", "to_world": T().translate([0, 0, -1]) @ T().scale(3),
+                                    "bsdf": diffuse()},
+                          "bulb": {"type": "point", "position": [1, 2, 4], "intensity": {"type": "rgb", "value": 30.0}}})
+    local = mi.load_dict({"type": "local_phong", "model": "physical", "shadows": "true"})
+    assert local.model.shadows is True and local.model.normalisation == "energy"
+    ref = np.array(mi.render(scene, integrator=mi.load_dict({"type": "direct"}), spp=1))[..., :3]
+    loc = np.array(mi.render(scene, integrator=local, spp=1))[..., :3]
+    assert np.abs(ref - loc).max() <= 1e-5 * max(1.0, float(ref.max()))
+    textbook = mi.load_dict({"type": "local_phong", "model": "textbook", "attenuation": "1,0,0"})
+    assert textbook.model.attenuation == (1.0, 0.0, 0.0) and textbook.model.normalisation == "none"
+    from localshade.errors import InputError
+    with pytest.raises(Exception, match="shadow"):
+        mi.load_dict({"type": "local_phong", "shadow": "true"})
+    with pytest.raises(InputError):
+        from localshade.config import apply_overrides, PHYSICAL
+        apply_overrides(PHYSICAL, {"shading": "gooraud"})
