@@ -124,23 +124,31 @@ def init(variant: str | None = None):
     """
     global _variant
     import importlib
+    explicit = (variant or os.environ.get("LOCALSHADE_VARIANT") or "auto") != "auto"
     want = resolve_variant(variant)
     if _variant is not None:
         if want != _variant and variant is not None:
             raise RuntimeSetupError(f"variant already set to {_variant}; cannot switch to {want} in one process")
         return importlib.import_module("mitsuba")
-    if want.startswith("llvm"):
+    # Dr.Jit may load libLLVM even in a CUDA variant (host-side kernels), and an old one aborts
+    # the process: point it at a working one in every case.
+    try:
         ensure_libllvm()
+    except RuntimeSetupError:
+        if want.startswith("llvm"):
+            raise
+    import drjit as dr
     import mitsuba as mi
+    if want.startswith("cuda") and not dr.has_backend(dr.JitBackend.CUDA):
+        if explicit:
+            raise RuntimeSetupError(f"variant {want} needs a CUDA GPU and driver, and Dr.Jit finds none; "
+                                    "use --variant llvm_ad_rgb (or auto)")
+        want = "llvm_ad_rgb"
+        ensure_libllvm()
     try:
         mi.set_variant(want)
     except Exception as exc:  # pragma: no cover - depends on the machine
-        if variant in (None, "auto") and want.startswith("cuda"):
-            ensure_libllvm()
-            want = "llvm_ad_rgb"
-            mi.set_variant(want)
-        else:
-            raise RuntimeSetupError(f"cannot set Mitsuba variant {want}: {exc}") from exc
+        raise RuntimeSetupError(f"cannot set Mitsuba variant {want}: {exc}") from exc
     _variant = want
     from . import plugins
     plugins.register()
