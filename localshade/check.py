@@ -165,6 +165,8 @@ class CaseResult:
     comparison: dict | None = None
     images: dict[str, str] = field(default_factory=dict)
     description: str = ""
+    #: exactness-ladder rungs ``{name, change, metrics}`` when the case asks for them
+    ladder: list | None = None
 
     @property
     def passed(self) -> bool:
@@ -564,6 +566,8 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
         res.warnings += warnings
         res.status = FAIL if res.failures else PASS
         res.comparison = jsonable(cmp.to_dict())
+        if case.ladder:
+            res.ladder = _ladder(case, model, loaded, reference)
         if out_dir is not None and (images == "all" or (images == "failures" and res.status == FAIL)):
             res.images = _write_images(Path(out_dir), case, reference, local, cmp, res.references[0].path)
     except InputError as exc:
@@ -825,6 +829,16 @@ def format_case(case: CaseResult) -> str:
     for what, path in case.images.items():
         text.append(f"{what:>9}: {path}")
     return "\n".join(text)
+
+
+def _ladder(case: Case, model, loaded, reference) -> list[dict]:
+    """The exactness ladder of ``case`` against its own (cached) reference."""
+    from .ladder import run_ladder
+    shading = case.shading if case.shading in ("flat", "gouraud", "phong") else "phong"
+    rungs, _ = run_ladder(case.scene, spp=loaded.spp, seed=case.seed, resolution=loaded.resolution,
+                          unsupported=case.unsupported, shading=shading, reference=reference,
+                          params=scene_params(case) or None, tessellate=model.tessellate)
+    return [{"name": r.name, "change": r.change, "metrics": jsonable(r.metrics)} for r in rungs]
 
 
 def format_table(result: CheckResult, *, show_images: bool = True) -> str:

@@ -18,9 +18,17 @@ class InputError(Exception):
     """
 
     def __init__(self, where: str | os.PathLike | None, problem: str):
-        self.where = None if where is None else os.fspath(where)
-        self.problem = problem
-        super().__init__(f"{self.where}: {problem}" if self.where else problem)
+        self.where = None if where is None else _one_line(os.fspath(where))
+        self.problem = _one_line(str(problem))
+        super().__init__(f"{self.where}: {self.problem}" if self.where else self.problem)
+
+
+def _one_line(text: str) -> str:
+    """Escape line breaks and other control characters (a key or a path may contain them), so
+    that every message stays on one line."""
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
 
 
 class UnsupportedError(InputError):

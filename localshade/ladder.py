@@ -82,12 +82,10 @@ def run_ladder(scene, *, spp=None, seed=0, resolution=None, unsupported="error",
 
 
 def _mask(reference: Frame, test: Frame):
-    import numpy as np
-    m = np.ones(reference.rgb.shape[:2], bool)
-    for f in (reference, test):
-        if "mask.Y" in f.channels:
-            m &= f.channels["mask.Y"] < 0.5
-    return m
+    """The pixels every comparison measures (:func:`localshade.compare.build_mask`: coverage
+    and unsupported materials in either frame), so rungs and ``check`` agree."""
+    from .compare import build_mask
+    return build_mask(reference, test)[0]
 
 
 def format_table(rungs_: list[Rung]) -> str:

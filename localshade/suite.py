@@ -89,6 +89,8 @@ key              type                meaning (default)
                                      geometry hit), ``"unsupported"`` (``[]``)
 ``fail``         table               limits whose violation fails the case (``{}``)
 ``warn``         table               limits whose violation is reported only (``{}``)
+``ladder``       boolean             also run the exactness ladder against the case's reference
+                                     and show it in reports; no verdict (``false``)
 ===============  ==================  ===========================================================
 
 Limits (``fail`` and ``warn`` tables)
@@ -164,7 +166,7 @@ LAYERS = ("beauty", "ambient", "diffuse", "specular", "albedo", "N", "P", "depth
 PIXEL_KEYS = ("abs", "rel", "fraction")
 CASE_KEYS = ("name", "description", "scene", "params", "model", "shading", "specular", "shadows",
              "set", "spp", "seed", "resolution", "integrator", "unsupported", "layers", "mask",
-             "fail", "warn")
+             "fail", "warn", "ladder")
 TOP_KEYS = ("defaults", "case")
 #: ``set`` keys refused because a case key says the same thing.
 _SET_RESERVED = {"model": "model", "preset": "model", "shading": "shading",
@@ -285,6 +287,7 @@ class Case:
     mask: tuple[str, ...] = ()
     fail: Thresholds = Thresholds()
     warn: Thresholds = Thresholds()
+    ladder: bool = False
 
     @property
     def metrics(self) -> tuple[str, ...]:
@@ -593,7 +596,7 @@ def _validate(w: _Where, raw: dict, base: Path, *, defaults: bool) -> dict:
             out[key] = _enum(w, key, v, SHADINGS)
         elif key == "specular":
             out[key] = _enum(w, key, v, SPECULARS)
-        elif key == "shadows":
+        elif key in ("shadows", "ladder"):
             out[key] = _boolean(w, key, v)
         elif key == "set":
             out[key] = _overrides(w, key, v)
@@ -688,6 +691,7 @@ def _resolve(w: _Where, index: int, v: dict) -> Case:
         mask=tuple(mask),
         fail=_thresholds(w, "fail", v.get("fail")),
         warn=_thresholds(w, "warn", v.get("warn")),
+        ladder=bool(v.get("ladder", False)),
     )
 
 

@@ -375,6 +375,20 @@ def test_library_api(suite, cache):
         C.run_check(suite, cache=cache, missing_only=True)
 
 
+def test_case_ladder_uses_the_case_reference_and_mask(suite, cache):
+    text = suite.read_text().replace('name = "textbook-spot"', 'name = "textbook-spot"\nladder = true')
+    suite.write_text(text)
+    res = C.run_check(suite, cache=cache, pattern="textbook")
+    case = res.cases[0]
+    names = [r["name"] for r in case.ladder]
+    assert names[0] == "textbook" and names[-1] == "+ shadows" and "+ Mitsuba spot falloff" in names
+    # the first rung is the case's own model, measured on the case's pixels
+    assert case.ladder[0]["metrics"]["relmse"] == pytest.approx(case.comparison["metrics"]["relmse"], rel=1e-9)
+    # the box is rough plastic, which the Phong lobe only approximates: close, not exact
+    assert case.ladder[-1]["metrics"]["relmse"] < 1e-2 * case.ladder[0]["metrics"]["relmse"]
+    assert C.run_check(suite, cache=cache, pattern="exact").cases[0].ladder is None
+
+
 # ---- the pytest plugin ----------------------------------------------------------------------
 # Every pytester run is a subprocess: an in-process run restores sys.modules afterwards, dropping
 # modules first imported inside it (Dr.Jit's lazily imported submodules among them), and a later

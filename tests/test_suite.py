@@ -515,3 +515,10 @@ def test_random_text_raises_only_input_error(root, text):
         parse(root, text)
     except InputError as exc:
         assert "\n" not in str(exc)
+
+
+
+def test_ladder_key(root):
+    s = parse(root, CASE + "ladder = true\n" + '[[case]]\nname = "b"\nscene = "scene.xml"\n')
+    assert [c.ladder for c in s.cases] == [True, False]
+    assert "ladder" in error_of(root, CASE + 'ladder = "yes"\n')
