@@ -142,7 +142,7 @@ def _axis_plots(res, folder: Path) -> list[dict]:
                 else:
                     ax.plot(fx, fy, ls="--", color="0.5", lw=1, label="noise floor (worst over lines)")
                     all_y += fy
-            if all_x and min(all_x) > 0 and max(all_x) / min(all_x) >= 20:
+            if all_x and min(all_x) > 0 and max(all_x) / min(all_x) >= 8:  # e.g. 8 … 128 segments
                 ax.set_xscale("log")
             if m != "psnr" and all_y and min(all_y) > 0 and max(all_y) / min(all_y) >= 100:
                 ax.set_yscale("log")
