@@ -82,24 +82,24 @@ def pytest_configure(config):
     config.stash[_SEEN] = set()
 
 
-def _out_dir(config) -> Path:
-    opt = config.getoption("localshade_out")
+def _path_setting(config, name: str) -> Path | None:
+    """A folder from the command line (relative to where pytest was started) or the ini file
+    (relative to the rootdir), else None."""
+    opt = config.getoption(name)
     if opt:
         return Path(config.invocation_params.dir) / opt
-    ini = config.getini("localshade_out")
-    if ini:
-        return Path(config.rootpath) / ini
-    return Path(config.invocation_params.dir) / DEFAULT_OUT
-
-
-def _cache_root(config):
-    opt = config.getoption("localshade_cache")
-    if opt:
-        return Path(config.invocation_params.dir) / opt
-    ini = config.getini("localshade_cache")
+    ini = config.getini(name)
     if ini:
         return Path(config.rootpath) / ini
     return None
+
+
+def _out_dir(config) -> Path:
+    return _path_setting(config, "localshade_out") or Path(config.invocation_params.dir) / DEFAULT_OUT
+
+
+def _cache_root(config):
+    return _path_setting(config, "localshade_cache")
 
 
 # ---- collection -----------------------------------------------------------------------------

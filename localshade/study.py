@@ -1089,8 +1089,7 @@ def _run_local(out, jobs, variant, ref_specs, ref_on_disk, cells_by_ref, ladders
                             on_failure(f"ladder {spec['cell'].scene_label} {spec['shading']}", spec["hash"], exc)
                         bar.update(1 + len(cells_by_ref.get(what, [])) + len(ladders_by_ref.get(what, [])))
                     else:
-                        label = f"cell {what.label}" if kind == "cell" else f"ladder {what['cell'].scene_label}"
-                        on_failure(label, what.hash if kind == "cell" else what["hash"], exc)
+                        on_failure(*_task_label(kind, what), exc)
                         bar.update(1)
                     continue
                 if kind == "reference":
@@ -1115,6 +1114,13 @@ def _run_local(out, jobs, variant, ref_specs, ref_on_disk, cells_by_ref, ladders
     finally:
         if ex is not None:
             ex.shutdown(wait=True)
+
+
+def _task_label(kind: str, what) -> tuple[str, str]:
+    """(label, hash) of a cell or ladder task, for ``failures.json``."""
+    if kind == "cell":
+        return f"cell {what.label}", what.hash
+    return f"ladder {what['cell'].scene_label}", what["hash"]
 
 
 def _run_dask(scheduler, ref_specs, ref_on_disk, cells_by_ref, ladders_by_ref, cell_spec,
@@ -1147,8 +1153,7 @@ def _run_dask(scheduler, ref_specs, ref_on_disk, cells_by_ref, ladders_by_ref, c
                 result = fut.result()
             except Exception as exc:  # noqa: BLE001
                 if kind != "reference":
-                    label = f"cell {what.label}" if kind == "cell" else f"ladder {what['cell'].scene_label}"
-                    on_failure(label, what.hash if kind == "cell" else what["hash"], exc)
+                    on_failure(*_task_label(kind, what), exc)
                 bar.update(1)
                 continue
             if kind == "reference":
