@@ -11,6 +11,8 @@
 """
 from __future__ import annotations
 
+import localshade
+
 import math
 import sys
 import time
@@ -27,8 +29,8 @@ def _log(msg: str) -> None:
 
 def run(cfg, repo: Path, *, scaling_png: Path | None = None) -> dict:
     from localshade import runtime
-    runtime.init()
-    from localshade.scenes import load_scene
+    localshade.init()
+    from localshade.scene.loading import load_scene
 
     from . import measure
     from .scene import build_scene

@@ -17,15 +17,17 @@
                                     every layer (per-light too), in a subprocess.  Target ≤ 2048.
 ==================================  ============================================================
 
-relMSE is :func:`localshade.metrics.relmse`'s formula, ε = 1e-2:
+relMSE is :func:`localshade.measure.metrics.relmse`'s formula, ε = 1e-2:
 :math:`\\frac{1}{3N}\\sum (t-r)^2/(r^2+ε)`.  Its expectation for an unbiased estimator at ``n``
 spp against a reference at ``m`` spp is ``c·(1/n + 1/m)``; the search divides the reference's
 share out (``relmse_corrected = relmse · (1/n) / (1/n + 1/m)``) and stops at the first doubling
 whose corrected value meets the target.  Past ``conv_max_spp`` it extrapolates ``c/target`` to the
 next power of two (``extrapolated: true``).  Times at the headline resolution are those of
-:func:`localshade.render.render_frame`'s pass schedule: ``passes × time of one pass``.
+:func:`localshade.local.render.render_frame`'s pass schedule: ``passes × time of one pass``.
 """
 from __future__ import annotations
+
+import localshade
 
 import json
 import math
@@ -40,12 +42,12 @@ import numpy as np
 
 from localshade import runtime
 
-mi = runtime.init()
+mi = localshade.init()
 import drjit as dr  # noqa: E402
 
-from localshade import config  # noqa: E402
-from localshade.render import make_local_integrator, pass_schedule, render_frame, render_local  # noqa: E402
-from localshade.scenes import load_scene  # noqa: E402
+from localshade.local import config  # noqa: E402
+from localshade.local.render import make_local_integrator, pass_schedule, render_frame, render_local  # noqa: E402
+from localshade.scene.loading import load_scene  # noqa: E402
 
 from . import numpy_shading as nps  # noqa: E402
 from .modes import BenchConfig  # noqa: E402
@@ -287,7 +289,7 @@ def peak_rss(cfg: BenchConfig) -> dict:
 def sweep_recompiles(cfg: BenchConfig, loaded) -> dict:
     """Render the scene with ``sweep_values`` different light intensities and attenuations."""
     import copy
-    from localshade.scene_import import import_scene
+    from localshade.local.scene_import import import_scene
     integ = local_integrator(loaded)
     renders = []
     for i in range(cfg.sweep_values):

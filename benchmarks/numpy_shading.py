@@ -7,8 +7,8 @@ for the physical preset with Phong shading, on the same arrays, both sides.
    integrator's shading sees for Phong shading: hit position ``P``, oriented shading normal
    ``N``, ``to_viewer = -ray.d``, ``Kd``, ``Ks``, the exponent ``n`` and the ``lit`` mask.
 2. :func:`shade_drjit` shades those arrays with localshade's own code
-   (:func:`localshade.shading.light_terms` → :mod:`localshade.lights`,
-   :mod:`localshade.illumination`), combined exactly as the integrator combines the terms.
+   (:func:`localshade.local.shading.light_terms` → :mod:`localshade.local.lights`,
+   :mod:`localshade.local.illumination`), combined exactly as the integrator combines the terms.
 3. :func:`shade_numpy` does the same in float32 NumPy (structure of arrays, whole-array
    operations, no Python loop over pixels).
 4. :func:`check_agreement` asserts both give the same numbers, so the baseline is honest; the
@@ -20,19 +20,21 @@ scene uses; anything else raises ``NotImplementedError``.
 """
 from __future__ import annotations
 
+import localshade
+
 import math
 
 import numpy as np
 
 from localshade import runtime
 
-runtime.init()
+localshade.init()
 
 import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
 
-from localshade.integrator import LocalPhongIntegrator  # noqa: E402
-from localshade.shading import EvalPoint, light_terms  # noqa: E402
+from localshade.local.integrator import LocalPhongIntegrator  # noqa: E402
+from localshade.local.shading import EvalPoint, light_terms  # noqa: E402
 
 INV_PI = 1.0 / math.pi
 PROBE_CHANNELS = ["P.X", "P.Y", "P.Z", "N.X", "N.Y", "N.Z", "V.X", "V.Y", "V.Z",
@@ -53,9 +55,9 @@ class HitProbe(LocalPhongIntegrator):
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
         hit = active & si.is_valid()
         shape = dr.gather(mi.UInt32, desc.shape_lookup, dr.reinterpret_array(mi.UInt32, si.shape), hit)
-        kd = dr.gather(mi.Color3f, self._kd, shape, hit)
-        ks = dr.gather(mi.Color3f, self._ks, shape, hit)
-        n_exp = dr.gather(mi.Float, self._n, shape, hit)
+        kd = dr.gather(mi.Color3f, self.kd_table, shape, hit)
+        ks = dr.gather(mi.Color3f, self.ks_table, shape, hit)
+        n_exp = dr.gather(mi.Float, self.exponent_table, shape, hit)
         two_sided = dr.gather(mi.Bool, self._two, shape, hit)
         supported = dr.gather(mi.Bool, self._ok, shape, hit)
         to_viewer = -ray.d
@@ -69,7 +71,7 @@ class HitProbe(LocalPhongIntegrator):
 
 def extract_hits(loaded, model) -> tuple[dict, object]:
     """One 1-spp pass of :class:`HitProbe` over ``loaded``: (dict of flat float32 arrays, desc)."""
-    from localshade.render import render_frame
+    from localshade.local.render import render_frame
     probe = HitProbe(mi.Properties())
     probe.configure(model, label=loaded.label)
     probe.prepare(loaded.scene, loaded.sensor, loaded)

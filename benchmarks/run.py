@@ -56,7 +56,7 @@ def main(argv=None) -> int:
 
         from benchmarks import harness
         from benchmarks.modes import MODES
-        from localshade.atomic import write_text
+        from localshade.io.atomic import write_text
         cfg = MODES[args.mode]
         if args.no_rss:
             cfg = replace(cfg, rss=False)

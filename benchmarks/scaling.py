@@ -15,6 +15,8 @@ Plotted with matplotlib (Agg) into ``reports/bench/scaling.png``.
 """
 from __future__ import annotations
 
+import localshade
+
 import os
 import subprocess
 import sys
@@ -23,11 +25,11 @@ from pathlib import Path
 
 from localshade import runtime
 
-mi = runtime.init()
+mi = localshade.init()
 
-from localshade import config  # noqa: E402
-from localshade.atomic import atomic_path  # noqa: E402
-from localshade.scenes import load_scene  # noqa: E402
+from localshade.local import config  # noqa: E402
+from localshade.io.atomic import atomic_path  # noqa: E402
+from localshade.scene.loading import load_scene  # noqa: E402
 
 from .measure import local_integrator, renderer  # noqa: E402
 from .modes import BenchConfig  # noqa: E402

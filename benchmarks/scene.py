@@ -13,9 +13,11 @@ camera          perspective, 40° horizontal field of view, box filter, ``indepe
 
 The mesh is written as a PLY file into a temporary folder (``mi.Mesh.write_ply``) that lives as
 long as the returned :class:`BenchScene`; the scene is a plain ``mi.load_dict`` dictionary, so it
-goes through :func:`localshade.scenes.load_scene` like any other scene.
+goes through :func:`localshade.scene.loading.load_scene` like any other scene.
 """
 from __future__ import annotations
+
+import localshade
 
 import math
 import os
@@ -89,7 +91,7 @@ class BenchScene:
 def build_scene(*, triangles: int = 100_000, lights: int = 4, resolution=(1024, 1024), spp: int = 1) -> BenchScene:
     """The benchmark scene (see the module notes) as a ``mi.load_dict`` dictionary."""
     from localshade import runtime
-    mi = runtime.init()
+    mi = localshade.init()
     pos, faces, nrm = blob_mesh(triangles)
     mesh = mi.Mesh("blob", pos.shape[0], faces.shape[0], has_vertex_normals=True)
     params = mi.traverse(mesh)

@@ -1,6 +1,6 @@
 """Clocks, the kernel cache, and the machine: how every number in the benchmark is taken.
 
-Rules (DESIGN §5):
+Rules (``docs/design.md`` §5):
 
 * Dr.Jit launches LLVM kernels asynchronously: every clock stops after ``dr.sync_thread()``.
 * Ratios compare functions measured **in one process, interleaved** (A B A B …), so that a

@@ -33,6 +33,15 @@ Modules (one concept each):
 ``cli``                     the ``localshade`` command (one module per subcommand)
 ==========================  =====================================================================
 """
-__version__ = "0.1.0"
+from localshade._version import __version__
 
-__all__ = ["__version__"]
+
+def init(variant: str | None = None):
+    """Set up libLLVM and the Mitsuba variant, register the ``phong`` BSDF and the ``local_phong``
+    integrator; return the ``mitsuba`` module.  Call it before loading a scene (as
+    ``mi.set_variant`` in Mitsuba)."""
+    from localshade.plugins import ready
+    return ready(variant)
+
+
+__all__ = ["__version__", "init"]

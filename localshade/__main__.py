@@ -1,4 +1,4 @@
 """``python -m localshade`` — same as the ``localshade`` command."""
-from .cli import entry
+from localshade.cli import entry
 
 entry()

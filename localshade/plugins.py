@@ -1,24 +1,31 @@
-"""Register localshade's Mitsuba plugins for the current variant.
+"""The one place that registers localshade's Mitsuba plugins: ``phong`` (BSDF) and ``local_phong``
+(integrator).
 
-``local_phong`` (integrator) and ``phong`` (BSDF).  Called by :func:`localshade.runtime.init`.
+Nothing in the library below imports this module; entry points (the CLI, the pytest plugin,
+worker processes, :func:`localshade.init`) call :func:`ready` before they load a scene.
 """
 from __future__ import annotations
+
+from localshade import runtime
 
 _registered_for: set[str] = set()
 
 
 def register() -> None:
+    """Register both plugins for the current Mitsuba variant (idempotent)."""
     import mitsuba as mi
     v = mi.variant()
     if v in _registered_for:
         return
-    from .phong_bsdf import PhongBSDF
+    from localshade.local.integrator import LocalPhongIntegrator
+    from localshade.reference.phong_bsdf import PhongBSDF
     mi.register_bsdf("phong", lambda props: PhongBSDF(props))
-    try:
-        from .integrator import LocalPhongIntegrator
-    except ModuleNotFoundError as exc:  # while the integrator is being written
-        if exc.name != "localshade.integrator":
-            raise
-    else:
-        mi.register_integrator("local_phong", lambda props: LocalPhongIntegrator(props))
+    mi.register_integrator("local_phong", lambda props: LocalPhongIntegrator(props))
     _registered_for.add(v)
+
+
+def ready(variant: str | None = None):
+    """:func:`localshade.runtime.init` (libLLVM, variant), then :func:`register`; return ``mitsuba``."""
+    mi = runtime.init(variant)
+    register()
+    return mi

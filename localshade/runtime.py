@@ -23,7 +23,7 @@ import re
 import sys
 from pathlib import Path
 
-from .errors import RuntimeSetupError
+from localshade.errors import RuntimeSetupError
 
 MIN_LLVM = 16
 _tried: list[str] = []
@@ -119,8 +119,9 @@ def resolve_variant(variant: str | None = None) -> str:
 def init(variant: str | None = None):
     """Set up libLLVM and the Mitsuba variant once; return the ``mitsuba`` module.
 
-    Importing :mod:`localshade` does not import Mitsuba; every entry point that renders calls
-    this first.  Plugins (``local_phong`` integrator, ``phong`` BSDF) are registered here.
+    Importing :mod:`localshade` does not import Mitsuba.  This sets up only the runtime; entry
+    points call :func:`localshade.init` (this, then the plugin registration of
+    :mod:`localshade.plugins`).
     """
     global _variant
     import importlib
@@ -150,8 +151,6 @@ def init(variant: str | None = None):
     except Exception as exc:  # pragma: no cover - depends on the machine
         raise RuntimeSetupError(f"cannot set Mitsuba variant {want}: {exc}") from exc
     _variant = want
-    from . import plugins
-    plugins.register()
     return mi
 
 

@@ -8,6 +8,8 @@ the scenes use a stratified sampler without jitter, so the numbers are determini
 """
 from __future__ import annotations
 
+import localshade
+
 import json
 import shutil
 import sys
@@ -24,7 +26,7 @@ LADDER_RES, LADDER_SPP = (128, 96), 4
 
 
 def run_studies():
-    from localshade.study import load_study, run_study
+    from localshade.study.runner import load_study, run_study
     out = {}
     for toml in sorted((HERE / "studies").glob("*.toml")):
         study = load_study(toml)
@@ -36,7 +38,7 @@ def run_studies():
 
 
 def run_ladders():
-    from localshade.ladder import run_ladder
+    from localshade.measure.ladder import run_ladder
     out = {}
     for name in LADDER_SCENES:
         rungs, _ = run_ladder(ROOT / "mitsuba_scenes" / f"{name}.xml", spp=LADDER_SPP, resolution=LADDER_RES)
@@ -77,7 +79,7 @@ class _Lookup(dict):
 
 
 def ladder_section(ladders):
-    from localshade.ladder import rungs as canonical
+    from localshade.measure.ladder import rungs as canonical
     order = [name for name, _, _ in canonical(has_spots=True, has_ambient=True)]
     present = {r.name for rungs in ladders.values() for r in rungs}
     rung_names = [n for n in order if n in present]
@@ -267,5 +269,5 @@ def _machine():
 
 if __name__ == "__main__":
     import localshade.runtime as rt
-    rt.init()
+    localshade.init()
     main()

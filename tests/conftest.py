@@ -1,6 +1,8 @@
 """Shared fixtures: the Mitsuba variant, tiny scenes built in the test, the shared scenes folder."""
 from __future__ import annotations
 
+import localshade
+
 import os
 from pathlib import Path
 
@@ -13,8 +15,7 @@ SHARED_SCENES = Path(os.environ.get("LOCALSHADE_SHARED_SCENES", ROOT.parent / "s
 
 @pytest.fixture(scope="session")
 def mi():
-    import localshade.runtime as rt
-    return rt.init("llvm_ad_rgb")
+    return localshade.init("llvm_ad_rgb")
 
 
 @pytest.fixture
@@ -43,7 +44,7 @@ def persp_sensor(mi, size=32, *, origin=(0, 0, 5), target=(0, 0, 0), up=(0, 1, 0
 
 def uv_sphere_mesh(mi, segments, *, bsdf=None, name="ball", radius=1.0, center=(0, 0, 0)):
     """A Mitsuba mesh of localshade's UV sphere (for flat/Gouraud tests)."""
-    from localshade.tessellation import uv_sphere
+    from localshade.scene.tessellation import uv_sphere
     pos, faces, nrm = uv_sphere(segments)
     pos = pos * radius + np.array(center)
     props = mi.Properties()

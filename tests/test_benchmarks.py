@@ -81,8 +81,8 @@ def test_spp_search_doubles_then_extrapolates():
 
 def test_numpy_baseline_matches_drjit_on_random_points(mi):
     from benchmarks import numpy_shading as nps
-    from localshade import config
-    from localshade.scene_description import Light, LocalScene
+    from localshade.local import config
+    from localshade.local.description import Light, LocalScene
     rng = np.random.default_rng(1)
     n = 4096
     p = rng.uniform(-1, 1, (n, 3)).astype(np.float32)
@@ -130,9 +130,9 @@ def test_film_bypass_is_bit_identical_to_mitsubas_film(mi):
     """bypass_film and render_channels give Mitsuba's own 1-spp film output, bit for bit."""
     import drjit as dr
 
-    from localshade import config
-    from localshade.render import make_local_integrator, render_frame, render_local
-    from localshade.scenes import load_scene
+    from localshade.local import config
+    from localshade.local.render import make_local_integrator, render_frame, render_local
+    from localshade.scene.loading import load_scene
     from conftest import SHARED_SCENES
     for name, scene, sets in _scenes(SHARED_SCENES):
         model = config.apply_overrides(config.PHYSICAL, sets)
@@ -161,9 +161,9 @@ def test_film_bypass_is_bit_identical_to_mitsubas_film(mi):
 
 
 def test_spp_above_one_still_goes_through_the_film(mi):
-    from localshade import config
-    from localshade.render import make_local_integrator
-    from localshade.scenes import load_scene
+    from localshade.local import config
+    from localshade.local.render import make_local_integrator
+    from localshade.scene.loading import load_scene
     from benchmarks.scene import build_scene
     bench = build_scene(triangles=2000, resolution=(24, 16))      # keeps its PLY folder alive
     loaded = load_scene(bench.scene, spp=4)
@@ -177,8 +177,8 @@ def test_light_parameter_sweep_reuses_the_kernel(mi):
     """Light intensity, position and attenuation enter the kernel as opaque values."""
     import drjit as dr
 
-    from localshade import config
-    from localshade.render import render_local
+    from localshade.local import config
+    from localshade.local.render import render_local
     from benchmarks.scene import build_scene
     bench = build_scene(triangles=2000, resolution=(24, 16))
     model = config.apply_overrides(config.TEXTBOOK, {"attenuation": "1,0.1,0.02"})

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from localshade import cache as C
+from localshade.reference import cache as C
 from localshade.errors import InputError
 
 KEY = "ab" + "0" * 62

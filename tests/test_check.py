@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from localshade import check as C
-from localshade.cache import ReferenceCache
+from localshade.ci import check as C
+from localshade.reference.cache import ReferenceCache
 from localshade.cli import main
 from localshade.errors import InputError
 
@@ -259,13 +259,13 @@ def test_report_without_report_module(suite, cache, tmp_path, capsys, monkeypatc
     import importlib.util
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",
-                        lambda name, *a: None if name == "localshade.report" else real(name, *a))
+                        lambda name, *a: None if name == "localshade.report.html" else real(name, *a))
     rc, _, err = _check(capsys, suite, "--cache", cache, "--report", tmp_path / "rep")
     assert rc == 2 and "--report: report support not installed" in err and renders == []
 
 
 def test_report(suite, cache, tmp_path, capsys, monkeypatch):
-    pytest.importorskip("localshade.report")
+    pytest.importorskip("localshade.report.html")
     import tempfile
     (tmp_path / "tmp").mkdir()
     monkeypatch.setattr(tempfile, "tempdir", str(tmp_path / "tmp"))
@@ -355,7 +355,7 @@ def test_killed_mid_write_leaves_no_partial_files(suite, cache, tmp_path):
 
 
 def test_failure_images(suite, cache, tmp_path, capsys):
-    from localshade.exr import read_exr
+    from localshade.io.exr import read_exr
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--images", tmp_path / "img")
     assert rc == 1
     folder = tmp_path / "img" / "textbook-spot"
@@ -401,7 +401,7 @@ def _plugin_dir(pytester, name="localshade_demo.toml"):
 
 
 def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
-    from localshade.exr import read_exr
+    from localshade.io.exr import read_exr
     monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
     _plugin_dir(pytester)
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-W", "ignore::DeprecationWarning")

@@ -45,7 +45,7 @@ def scene(tmp_path):
 def test_render_writes_layers(tmp_path, scene, capsys, mi):
     out = tmp_path / "local.exr"
     assert run_cli("render", scene, "-o", out, "--spp", 2, "--model", "textbook", "--per-light") == 0
-    from localshade.exr import read_exr
+    from localshade.io.exr import read_exr
     f = read_exr(out)
     for c in ("R", "G", "B", "A", "ambient.R", "diffuse.G", "specular.B", "albedo.R", "N.X", "P.Z", "depth.Z",
               "light_bulb.R"):
@@ -59,7 +59,7 @@ def test_render_overrides_resolution_and_set(tmp_path, scene, mi):
     out = tmp_path / "o.exr"
     assert run_cli("render", scene, "-o", out, "--resolution", "8x6", "--set", "specular=blinn",
                    "--set", "attenuation.bulb=1,0,0.5", "--shading", "phong") == 0
-    from localshade.exr import read_exr
+    from localshade.io.exr import read_exr
     f = read_exr(out)
     assert f.size == (8, 6)
     assert '"specular": "blinn"' in f.attributes["settings"]
@@ -69,7 +69,7 @@ def test_reference_and_compare(tmp_path, scene, mi):
     ref, loc = tmp_path / "ref.exr", tmp_path / "loc.exr"
     assert run_cli("reference", scene, "-o", ref) == 0
     assert run_cli("render", scene, "-o", loc, "--shadows") == 0
-    from localshade.exr import read_exr
+    from localshade.io.exr import read_exr
     r, l = read_exr(ref), read_exr(loc)
     assert "variance.R" in r.channels
     # one point light, diffuse: the physical local model with shadows is the reference
@@ -182,8 +182,8 @@ def test_bad_input_in_a_real_process(tmp_path):
 
 
 def test_mismatched_sizes(tmp_path, capsys, mi):
-    from localshade.exr import write_exr
-    from localshade.frame import Frame
+    from localshade.io.exr import write_exr
+    from localshade.io.frame import Frame
     a, b = tmp_path / "a.exr", tmp_path / "b.exr"
     write_exr(a, Frame({c: np.zeros((4, 4), np.float32) for c in "RGB"}))
     write_exr(b, Frame({c: np.zeros((5, 4), np.float32) for c in "RGB"}))

@@ -11,12 +11,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from localshade import compare as C
-from localshade import metrics as M
+from localshade.measure import compare as C
+from localshade.measure import metrics as M
 from localshade.cli import main
 from localshade.errors import InputError
-from localshade.exr import read_exr, write_exr
-from localshade.frame import Frame
+from localshade.io.exr import read_exr, write_exr
+from localshade.io.frame import Frame
 
 H, W = 12, 16
 REPO = Path(__file__).resolve().parents[1]

@@ -4,8 +4,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from localshade.exr import REC709_D65, read_exr, write_exr
-from localshade.frame import Frame
+from localshade.io.exr import REC709_D65, read_exr, write_exr
+from localshade.io.frame import Frame
 
 
 def sample_frame(h=7, w=5):

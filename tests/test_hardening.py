@@ -1,6 +1,8 @@
 """Hardening: fuzzed EXR input, determinism across processes, Ctrl-C leaves nothing behind."""
 from __future__ import annotations
 
+import localshade
+
 import json
 import signal
 import subprocess
@@ -14,8 +16,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from localshade.errors import InputError
-from localshade.exr import read_exr, write_exr
-from localshade.frame import Frame
+from localshade.io.exr import read_exr, write_exr
+from localshade.io.frame import Frame
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +57,11 @@ def test_exr_reader_fuzz(good_exr, tmp_path_factory, cut, flips):
 
 SCRIPT = textwrap.dedent("""
     import sys, hashlib, json
-    import localshade.runtime as rt
-    mi = rt.init("llvm_ad_rgb")
-    from localshade.config import PHYSICAL
-    from localshade.render import render_local
-    from localshade.reference import render_reference
+    import localshade
+    mi = localshade.init("llvm_ad_rgb")
+    from localshade.local.config import PHYSICAL
+    from localshade.local.render import render_local
+    from localshade.reference.direct import render_reference
     scene = {"type": "scene",
              "sensor": {"type": "perspective", "fov": 40,
                         "to_world": mi.ScalarTransform4f().look_at(origin=[0, -3, 2], target=[0, 0, 0], up=[0, 0, 1]),

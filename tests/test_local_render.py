@@ -16,8 +16,8 @@ def diffuse(rgb=RHO):
 
 
 def render(mi, scene, model="physical", sets=(), **kw):
-    from localshade.config import apply_overrides, preset
-    from localshade.render import render_local
+    from localshade.local.config import apply_overrides, preset
+    from localshade.local.render import render_local
     return render_local(scene, apply_overrides(preset(model), list(sets)), **kw)
 
 
@@ -153,8 +153,8 @@ def test_spot_falloff_hand_values(mi, falloff):
 
 def test_spot_matches_mitsuba_spot_emitter(mi):
     """Local spot (Mitsuba falloff, shadows) == Mitsuba's direct with its own spot emitter."""
-    from localshade.reference import render_reference
-    from localshade.scenes import load_scene
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
     scene = {"type": "scene", "sensor": persp_sensor(mi, 48, origin=(0, -3, 3)),
              "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale(2), "bsdf": diffuse((0.7, 0.7, 0.7))},
              "lamp": spot(mi, 35.0, 15.0, 20.0, 1.5)}
@@ -232,7 +232,7 @@ def test_negative_cosine_gives_zero_and_metal_plastic_tint(mi):
              "sun": {"type": "directional", "direction": [0, 0, 1], "irradiance": {"type": "rgb", "value": 1.0}}}
     f = render(mi, scene)  # light from behind the sphere as seen from the camera
     assert np.all(f.layer("diffuse") == 0) and np.all(f.layer("specular") == 0)
-    from localshade.materials import map_bsdf
+    from localshade.local.materials import map_bsdf
     metal = map_bsdf(mi.load_dict({"type": "roughconductor", "material": "Au", "alpha": 0.2}), shape_id="m")
     plastic = map_bsdf(mi.load_dict({"type": "roughplastic", "alpha": 0.2}), shape_id="p")
     assert metal.ks[0] > metal.ks[2] * 1.5 and metal.kd == (0, 0, 0)   # metal: tinted specular
@@ -339,7 +339,7 @@ def test_affine_interpolation_differs_under_perspective_only(mi):
 
 
 def test_vertex_normal_rules(mi):
-    from localshade.scene_import import vertex_normals
+    from localshade.local.scene_import import vertex_normals
     # a corner of a cube: three faces, one of twice the area
     P = np.array([[0, 0, 0], [2, 0, 0], [0, 1, 0], [0, 0, 1]], float)
     F = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2]])
@@ -388,5 +388,5 @@ def test_plugin_from_properties_matches_reference(mi):
     with pytest.raises(Exception, match="shadow"):
         mi.load_dict({"type": "local_phong", "shadow": "true"})
     with pytest.raises(InputError):
-        from localshade.config import apply_overrides, PHYSICAL
+        from localshade.local.config import apply_overrides, PHYSICAL
         apply_overrides(PHYSICAL, {"shading": "gooraud"})

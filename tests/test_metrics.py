@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from localshade import metrics as M
+from localshade.measure import metrics as M
 
 # r = [[1, 2], [3, 4]], t differs only in the last pixel by +2.
 R = np.array([[1.0, 2.0], [3.0, 4.0]])

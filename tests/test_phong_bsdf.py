@@ -1,4 +1,4 @@
-"""Tests of the ``phong`` BSDF plugin (:mod:`localshade.phong_bsdf`).
+"""Tests of the ``phong`` BSDF plugin (:mod:`localshade.reference.phong_bsdf`).
 
 What is checked, and how:
 
@@ -6,7 +6,7 @@ What is checked, and how:
   incident angles and exponents, and the same test *rejecting* two deliberately wrong pdfs;
 * ``eval`` and ``pdf`` against the closed-form expressions, evaluated in float64;
 * energy: the mean sample weight (a white-furnace estimate of the albedo) against
-  ``ρd + ρs · A(θi, n)`` with :func:`~localshade.phong_bsdf.phong_lobe_albedo`;
+  ``ρd + ρs · A(θi, n)`` with :func:`~localshade.reference.phong_bsdf.phong_lobe_albedo`;
 * a small render with Mitsuba's ``direct`` integrator and a point light;
 * parameter validation and the energy-conservation warning.
 
@@ -15,13 +15,15 @@ light (the sampled direction).
 """
 from __future__ import annotations
 
+import localshade
+
 import math
 import warnings
 
 import numpy as np
 import pytest
 
-import localshade.runtime as rt
+import localshade.runtime as rt  # noqa: F401
 from localshade.errors import InputError
 
 # Chi² cases: every one must pass; the significance level is Šidák-corrected over all of them.
@@ -39,13 +41,13 @@ CHI2_IRES = 16  # trapezoid points per cell side; the default 4 misses ~2% of an
 @pytest.fixture(scope="module")
 def mi():
     """The Mitsuba module, with the ``llvm_ad_rgb`` variant and localshade's plugins."""
-    return rt.init("llvm_ad_rgb")
+    return localshade.init("llvm_ad_rgb")
 
 
 @pytest.fixture(scope="module")
 def phong(mi):
-    """The :mod:`localshade.phong_bsdf` module (it can only be imported after ``init``)."""
-    from localshade import phong_bsdf
+    """The :mod:`localshade.reference.phong_bsdf` module (it can only be imported after ``init``)."""
+    from localshade.reference import phong_bsdf
     return phong_bsdf
 
 

@@ -27,8 +27,8 @@ def three_light_scene(mi, size=40, jitter=True):
 
 
 def test_per_light_reference_sums_and_is_deterministic(mi):
-    from localshade.reference import render_reference
-    from localshade.scenes import load_scene
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
     loaded = load_scene(three_light_scene(mi))
     a = render_reference(None, loaded=loaded, seed=3)
     b = render_reference(None, loaded=loaded, seed=3)
@@ -42,8 +42,8 @@ def test_per_light_reference_sums_and_is_deterministic(mi):
 
 
 def test_joint_reference_agrees_in_expectation(mi):
-    from localshade.reference import render_reference
-    from localshade.scenes import load_scene
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
     loaded = load_scene(three_light_scene(mi, size=24), spp=256)
     per = render_reference(None, loaded=loaded, mode="per_light")
     joint = render_reference(None, loaded=loaded, mode="joint")
@@ -56,7 +56,7 @@ def test_joint_reference_agrees_in_expectation(mi):
 
 @pytest.mark.parametrize("shading", ["phong"])
 def test_exactness_ladder_on_phong_materials(mi, shading):
-    from localshade.ladder import EXACT_RELMSE, format_table, run_ladder
+    from localshade.measure.ladder import EXACT_RELMSE, format_table, run_ladder
     rungs, ref = run_ladder(three_light_scene(mi), seed=1, shading=shading)
     print(format_table(rungs))
     names = [r.name for r in rungs]
@@ -70,11 +70,11 @@ def test_exactness_ladder_on_phong_materials(mi, shading):
 
 def test_registration_sample_for_sample(mi):
     """Equal spp and seed: the physical+shadows local image equals the reference per pixel."""
-    from localshade.config import PHYSICAL
+    from localshade.local.config import PHYSICAL
     from dataclasses import replace
-    from localshade.reference import render_reference
-    from localshade.render import render_local
-    from localshade.scenes import load_scene
+    from localshade.reference.direct import render_reference
+    from localshade.local.render import render_local
+    from localshade.scene.loading import load_scene
     loaded = load_scene(three_light_scene(mi, jitter=True))
     for seed in (0, 5):
         ref = render_reference(None, loaded=loaded, seed=seed)
@@ -98,10 +98,10 @@ SHARED = {
 
 @pytest.mark.parametrize("name", sorted(SHARED))
 def test_shared_scene_renders_through_both_paths(name, shared_scenes, mi):
-    from localshade.config import TEXTBOOK
-    from localshade.reference import render_reference
-    from localshade.render import render_local
-    from localshade.scenes import load_scene
+    from localshade.local.config import TEXTBOOK
+    from localshade.reference.direct import render_reference
+    from localshade.local.render import render_local
+    from localshade.scene.loading import load_scene
     path = shared_scenes / name / SHARED[name]
     loaded = load_scene(path, spp=1, resolution=(24, 18))
     ref = render_reference(None, loaded=loaded)
@@ -115,7 +115,7 @@ def test_shared_scene_renders_through_both_paths(name, shared_scenes, mi):
 
 
 def test_tutorials_simple_ladder_is_exact(shared_scenes, mi):
-    from localshade.ladder import run_ladder
+    from localshade.measure.ladder import run_ladder
     rungs, _ = run_ladder(shared_scenes / "tutorials_simple/simple.xml", spp=2, resolution=(48, 48))
     print([(r.name, r.metrics["relmse"]) for r in rungs])
     assert rungs[-1].metrics["relmse"] <= 1e-6

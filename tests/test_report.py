@@ -12,11 +12,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from localshade import report as R
+from localshade.report import html as R
 from localshade.cli import main
 from localshade.errors import InputError
-from localshade.exr import write_exr
-from localshade.frame import Frame
+from localshade.io.exr import write_exr
+from localshade.io.frame import Frame
 
 EVIL = "<script>alert(1)</script>"
 EVIL_ESCAPED = "&lt;script&gt;alert(1)&lt;/script&gt;"
@@ -156,7 +156,7 @@ def test_replace_is_atomic_and_refuses_foreign_folders(tmp_path):
 
 
 def test_failed_case_and_precomputed_comparison(tmp_path):
-    from localshade.compare import compare_frames
+    from localshade.measure.compare import compare_frames
     ref, loc = frame(0), frame(0, bump=0.5)
     cmp = compare_frames(ref, loc, noise_floor=frame(3))
     recs = [{"name": "broken", "status": "error", "error": f"scene {EVIL}: no such file"},
@@ -193,7 +193,7 @@ def test_cli_report(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def study_report(tmp_path_factory):
-    from localshade import study as S
+    from localshade.study import runner as S
     base = tmp_path_factory.mktemp("evil")
     shutil.copy(DATA / "tiny_sphere.xml", base / "tiny_sphere.xml")
     (base / "s.toml").write_text(f'''

@@ -78,12 +78,12 @@ def check_page(index: Path, tmp: Path, shot: Path, *, height: int = 1700) -> str
 @pytest.fixture(scope="module")
 def check_report(tmp_path_factory):
     """A check-style report of two real 32×32 renders of the tiny scene, one with its ladder."""
-    from localshade.compare import compare_frames
-    from localshade.config import PHYSICAL, TEXTBOOK
-    from localshade.ladder import run_ladder
-    from localshade.reference import render_reference
-    from localshade.render import render_local
-    from localshade.report import write_check_report
+    from localshade.measure.compare import compare_frames
+    from localshade.local.config import PHYSICAL, TEXTBOOK
+    from localshade.measure.ladder import run_ladder
+    from localshade.reference.direct import render_reference
+    from localshade.local.render import render_local
+    from localshade.report.html import write_check_report
     scene = DATA / "tiny_sphere.xml"
     kw = dict(spp=4, resolution=(32, 32))
     ref = render_reference(scene, seed=0, **kw)
@@ -113,7 +113,7 @@ def test_check_report_in_chromium(check_report, tmp_path):
 
 
 def test_study_report_in_chromium(tmp_path):
-    from localshade.study import load_study, run_study
+    from localshade.study.runner import load_study, run_study
     shutil.copy(DATA / "tiny_sphere.xml", tmp_path / "tiny_sphere.xml")
     (tmp_path / "s.toml").write_text('''
 [study]

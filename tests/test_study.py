@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from localshade import study as S
+from localshade.study import runner as S
 from localshade.cli import main
 from localshade.errors import InputError
 
@@ -130,8 +130,8 @@ class Counter:
     """Counts local and reference renders by wrapping the render functions."""
 
     def __init__(self, monkeypatch):
-        import localshade.reference as ref_mod
-        import localshade.render as render_mod
+        import localshade.reference.direct as ref_mod
+        import localshade.local.render as render_mod
         self.local = self.reference = 0
         real_local, real_ref = render_mod.render_local, ref_mod.render_reference
 

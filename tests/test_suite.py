@@ -10,7 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from localshade import suite as S
+from localshade.ci import suite as S
 from localshade.errors import InputError
 
 
@@ -218,7 +218,7 @@ def test_thresholds_violations():
 
 
 def test_metric_names_agree_with_metrics_module():
-    metrics = pytest.importorskip("localshade.metrics")
+    metrics = pytest.importorskip("localshade.measure.metrics")
     assert set(S.METRICS) <= set(metrics.METRICS)
     for name in S.METRICS:
         assert (metrics.spec(name).better == "higher") == (name in S.HIGHER_IS_BETTER), name

@@ -48,7 +48,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .. import __version__
+    from localshade._version import __version__
     parser = _Parser(prog="localshade",
                      description="Measure how far the local Phong model departs from Mitsuba's "
                                  "physically based direct illumination.")
@@ -60,12 +60,12 @@ def build_parser() -> argparse.ArgumentParser:
     for name, mod in _available().items():
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
-        p.set_defaults(_run=mod.run)
+        p.set_defaults(_run=mod.run, _renders=getattr(mod, "RENDERS", True))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    from ..errors import InputError, RuntimeSetupError
+    from localshade.errors import InputError, RuntimeSetupError
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "_run", None):
@@ -73,10 +73,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     try:
         if args.variant:
-            from .. import runtime
+            from localshade import runtime
             runtime.resolve_variant(args.variant)
             import os
             os.environ["LOCALSHADE_VARIANT"] = args.variant
+        if args._renders:  # commands that load scenes: libLLVM, variant, localshade's plugins
+            from localshade import plugins
+            plugins.ready()
         return int(args._run(args) or 0)
     except InputError as exc:
         print(f"localshade: {exc}", file=sys.stderr)

@@ -19,8 +19,8 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ..errors import InputError
-from .common import check_output
+from localshade.errors import InputError
+from localshade.cli.common import check_output
 
 HELP = "CI gate: render a suite's cases, compare with cached references, apply the error limits"
 
@@ -29,7 +29,7 @@ def add_arguments(p) -> None:
     p.add_argument("suite", metavar="SUITE.toml", help="suite file ([[case]] tables with fail/warn limits)")
     p.add_argument("--junit", metavar="OUT.xml", help="write a JUnit XML report (atomically)")
     p.add_argument("--json", metavar="OUT.json", help="write the results as JSON (atomically)")
-    p.add_argument("--report", metavar="DIR", help="write an HTML report folder (needs localshade.report)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report folder (needs localshade.report.html)")
     p.add_argument("-k", dest="pattern", action="append", default=[], metavar="PATTERN",
                    help="run only cases whose name contains PATTERN (or matches a glob); repeatable")
     p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
@@ -48,17 +48,17 @@ def add_arguments(p) -> None:
 
 
 def _report_module():
-    if importlib.util.find_spec("localshade.report") is None:
-        raise InputError("--report", "report support not installed (the module localshade.report is missing)")
-    mod = importlib.import_module("localshade.report")
+    if importlib.util.find_spec("localshade.report.html") is None:
+        raise InputError("--report", "report support not installed (the module localshade.report.html is missing)")
+    mod = importlib.import_module("localshade.report.html")
     if not hasattr(mod, "write_check_report"):
-        raise InputError("--report", "report support not installed (localshade.report has no write_check_report)")
+        raise InputError("--report", "report support not installed (localshade.report.html has no write_check_report)")
     return mod
 
 
 def run(args) -> int:
-    from ..check import run_check, write_json, write_junit, format_table
-    from ..suite import load_suite
+    from localshade.ci.check import run_check, write_json, write_junit, format_table
+    from localshade.ci.suite import load_suite
 
     if args.jobs < 1:
         raise InputError("--jobs", f"must be >= 1, got {args.jobs}")

@@ -5,7 +5,7 @@ import os
 import sys
 from pathlib import Path
 
-from ..errors import InputError
+from localshade.errors import InputError
 
 
 def add_scene_arguments(p, *, output: bool = True):

@@ -16,8 +16,8 @@ import math
 import os
 from pathlib import Path
 
-from ..errors import InputError
-from ..jsonio import format_number
+from localshade.errors import InputError
+from localshade.io.jsonio import format_number
 
 
 def _fmt(v) -> str:
@@ -25,6 +25,7 @@ def _fmt(v) -> str:
 
 
 HELP = "compare a test EXR with a reference EXR (MAE, RMSE, relMSE, SMAPE, PSNR, FLIP, ...)"
+RENDERS = False  # reads EXRs only: no Mitsuba variant, no plugins
 
 _PNG_MAPS = ("abs", "rel", "relmse", "flip")
 
@@ -63,7 +64,7 @@ def add_arguments(p) -> None:
 # ---- argument checks -------------------------------------------------------------------------
 
 def _parse_fail(specs: list[str], tol) -> list[tuple[str, str, float]]:
-    from ..compare import BEAUTY_NAME, METRIC_KEYS
+    from localshade.measure.compare import BEAUTY_NAME, METRIC_KEYS
 
     known = METRIC_KEYS + ("fail_fraction",)
     out = []
@@ -122,7 +123,7 @@ def _check_outputs(outputs: dict[str, Path], inputs: dict[str, Path]) -> None:
 
 
 def _table(cmp) -> str:
-    from .. import metrics
+    from localshade.measure import metrics
 
     p = cmp.parameters
     lines = []
@@ -170,7 +171,7 @@ def _table(cmp) -> str:
 
 
 def _verdicts(cmp, gates) -> tuple[list[str], bool]:
-    from .. import metrics
+    from localshade.measure import metrics
 
     lines, failed = [], False
     for layer, metric, limit in gates:
@@ -200,8 +201,9 @@ def _verdicts(cmp, gates) -> tuple[list[str], bool]:
 def run(args) -> int:
     import numpy as np
 
-    from .. import atomic, compare
-    from ..exr import read_exr
+    from localshade.io import atomic
+    from localshade.measure import compare
+    from localshade.io.exr import read_exr
 
     # ---- check everything that can be checked before reading -----------------------------------
     gates = _parse_fail(args.fail, args.tol)

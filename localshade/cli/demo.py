@@ -3,7 +3,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
+from localshade.errors import InputError
 
 HELP = "render the default suite locally and with Mitsuba, compare, and write the HTML report"
 
@@ -27,7 +27,7 @@ def _suite(arg) -> Path:
 
 
 def run(args) -> int:
-    from . import main
+    from localshade.cli import main
     suite = _suite(args.suite)
     out = Path(args.out)
     if not out.parent.is_dir():

@@ -1,7 +1,7 @@
 """``localshade info``: what a scene holds and how each emitter and BSDF maps to the local model."""
 from __future__ import annotations
 
-from .common import scene_params
+from localshade.cli.common import scene_params
 
 HELP = "show a scene's sensor, emitters and BSDFs and how each maps to the local model"
 
@@ -14,9 +14,9 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..config import PHYSICAL
-    from ..scene_import import import_scene
-    from ..scenes import load_scene
+    from localshade.local.config import PHYSICAL
+    from localshade.local.scene_import import import_scene
+    from localshade.scene.loading import load_scene
     loaded = load_scene(args.scene, params=scene_params(args.param), check_memory=False)
     desc = import_scene(loaded, PHYSICAL, unsupported=args.unsupported)
     w, h = loaded.resolution

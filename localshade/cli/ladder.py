@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from .common import check_spp_seed, progress_enabled, scene_params
+from localshade.cli.common import check_spp_seed, progress_enabled, scene_params
 
 HELP = "the exactness ladder: textbook → physical one term at a time, each compared with the reference"
 
@@ -24,10 +24,10 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..atomic import write_text
-    from ..ladder import EXACT_RELMSE, format_table, run_ladder
-    from ..scenes import parse_resolution
-    from .common import check_output
+    from localshade.io.atomic import write_text
+    from localshade.measure.ladder import EXACT_RELMSE, format_table, run_ladder
+    from localshade.scene.loading import parse_resolution
+    from localshade.cli.common import check_output
     check_spp_seed(args)
     if args.json:
         check_output(args.json, args.scene)

@@ -1,7 +1,7 @@
 """``localshade reference``: the physically based reference (Mitsuba direct/path) as EXR."""
 from __future__ import annotations
 
-from .common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
 
 HELP = "render the physically based reference with Mitsuba's direct (or path) integrator"
 
@@ -17,11 +17,11 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..exr import write_exr
-    from ..scenes import parse_resolution
+    from localshade.io.exr import write_exr
+    from localshade.scene.loading import parse_resolution
     check_spp_seed(args)
     out = check_output(args.output, args.scene)
-    from ..reference import render_reference
+    from localshade.reference.direct import render_reference
     frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                              integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,
                              progress=progress_enabled(args), params=scene_params(args.param),

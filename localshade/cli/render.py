@@ -1,7 +1,7 @@
 """``localshade render``: render a scene with the local Phong model into a layered EXR."""
 from __future__ import annotations
 
-from .common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
 
 HELP = "render a scene with the local Phong model (EXR with ambient/diffuse/specular/... layers)"
 
@@ -18,7 +18,7 @@ def add_arguments(p):
 
 
 def build_model(args):
-    from ..config import apply_overrides, preset
+    from localshade.local.config import apply_overrides, preset
     model = preset(args.model)
     sets = list(args.set)
     if args.shading:
@@ -31,12 +31,12 @@ def build_model(args):
 
 
 def run(args) -> int:
-    from ..exr import write_exr
-    from ..scenes import parse_resolution
+    from localshade.io.exr import write_exr
+    from localshade.scene.loading import parse_resolution
     check_spp_seed(args)
     out = check_output(args.output, args.scene)
     model = build_model(args)
-    from ..render import render_local
+    from localshade.local.render import render_local
     frame = render_local(args.scene, model, spp=args.spp, seed=args.seed,
                          resolution=parse_resolution(args.resolution), per_light=args.per_light,
                          unsupported=args.unsupported, progress=progress_enabled(args),

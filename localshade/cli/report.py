@@ -4,6 +4,7 @@ from __future__ import annotations
 from pathlib import Path
 
 HELP = "build a static HTML report folder from a reference EXR and a test EXR"
+RENDERS = False  # reads EXRs only: no Mitsuba variant, no plugins
 
 
 def add_arguments(p):
@@ -17,8 +18,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..errors import InputError
-    from ..report import write_case_report
+    from localshade.errors import InputError
+    from localshade.report.html import write_case_report
     out = Path(args.out)
     for opt, v in (("reference", args.reference), ("test", args.test), ("--noise-floor", args.noise_floor)):
         if v is not None and not Path(v).is_file():

@@ -3,13 +3,13 @@ from __future__ import annotations
 
 import argparse
 
-from .common import progress_enabled
+from localshade.cli.common import progress_enabled
 
 HELP = "run a parameter study (TOML grid of model settings × scene parameters × scenes) into a folder"
 
 
 def add_arguments(p):
-    p.add_argument("study", help="study file (TOML; see `python -m pydoc localshade.study`)")
+    p.add_argument("study", help="study file (TOML; see `python -m pydoc localshade.study.runner`)")
     p.add_argument("--out", required=True, metavar="DIR",
                    help="output folder: results.csv/json, plots/, index.html, cells/ (resumable state)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
@@ -23,8 +23,8 @@ def add_arguments(p):
 
 
 def run(args) -> int:
-    from ..errors import InputError
-    from ..study import load_study, run_study
+    from localshade.errors import InputError
+    from localshade.study.runner import load_study, run_study
     if args.jobs < 1:
         raise InputError("--jobs", f"must be >= 1, got {args.jobs}")
     if args.scheduler is not None and args.jobs != 1:

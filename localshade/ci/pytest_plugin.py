@@ -1,0 +1,189 @@
+"""pytest plugin: every ``[[case]]`` of a localshade suite file becomes a test item.
+
+Registered as the ``pytest11`` entry point ``localshade``, so it is active wherever localshade is
+installed (``-p no:localshade`` turns it off).  Importing it imports neither Mitsuba nor Dr.Jit;
+they load when the first case *runs*.
+
+Which suite files
+-----------------
+* files pytest visits whose name matches ``localshade_*.toml`` or ``*.localshade.toml``;
+* ``--localshade-suite PATH`` (repeatable), collected even outside the test paths;
+* the ini option ``localshade_suite`` (paths relative to the ini file), collected when pytest runs
+  without positional arguments (``pytest`` alone, i.e. the ``testpaths``), so that
+  ``pytest tests/test_x.py`` stays quick.
+
+Each item is named after its case (``ci_suite.toml::exact-shadows``), carries the ``localshade``
+marker, and runs :func:`localshade.ci.check.run_case`.  A failing case's message is the metric table
+(case, metric, value, limit, noise floor, verdict); its current render, reference and error maps
+(``local.exr``, ``reference.exr``, ``error.exr``) are written to
+``<out>/<suite file stem>/<case>/``, with ``<out>`` from ``--localshade-out`` (relative to the
+invocation folder), the ini option ``localshade_out``, or ``.localshade-failures``.  Violated
+``warn`` limits and limits beyond the noise floor are issued as :class:`LocalshadeWarning`.
+
+The reference cache is ``--localshade-cache DIR``, the ini option ``localshade_cache``, or
+``$LOCALSHADE_CACHE`` / the user cache folder (:func:`localshade.reference.cache.cache_dir`).
+"""
+from __future__ import annotations
+
+import fnmatch
+import os
+import warnings
+from pathlib import Path
+
+import pytest
+
+SUITE_PATTERNS = ("localshade_*.toml", "*.localshade.toml")
+DEFAULT_OUT = ".localshade-failures"
+_EXPLICIT = pytest.StashKey[list]()
+_SEEN = pytest.StashKey[set]()
+
+
+class LocalshadeWarning(UserWarning):
+    """A case exceeded a ``warn`` limit, or a limit is beyond its noise floor."""
+
+
+class CaseFailed(Exception):
+    """A case exceeded a ``fail`` limit; carries the :class:`~localshade.ci.check.CaseResult`."""
+
+    def __init__(self, result):
+        super().__init__(result.name)
+        self.result = result
+
+
+class CaseError(Exception):
+    """Bad input in a case (its scene, overrides or layers)."""
+
+
+# ---- options --------------------------------------------------------------------------------
+
+def pytest_addoption(parser):
+    group = parser.getgroup("localshade", "localshade suites (error limits against Mitsuba references)")
+    group.addoption("--localshade-suite", action="append", default=[], metavar="PATH",
+                    help="collect this localshade suite file (repeatable), also outside the test paths")
+    group.addoption("--localshade-out", default=None, metavar="DIR",
+                    help=f"where failing cases write local/reference/error EXRs (default: {DEFAULT_OUT})")
+    group.addoption("--localshade-cache", default=None, metavar="DIR",
+                    help="reference cache folder (default: $LOCALSHADE_CACHE or ~/.cache/localshade/references)")
+    parser.addini("localshade_suite", type="paths", default=[],
+                  help="localshade suite files collected when pytest runs its testpaths")
+    parser.addini("localshade_out", default="", help=f"folder for failing cases' EXRs (default {DEFAULT_OUT})")
+    parser.addini("localshade_cache", default="", help="reference cache folder")
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "localshade: a case of a localshade suite file")
+    inv = Path(config.invocation_params.dir)
+    explicit = [Path(os.path.abspath(inv / p)) for p in config.getoption("localshade_suite") or []]
+    source = getattr(config, "args_source", None)
+    default_args = source is not None and source != pytest.Config.ArgsSource.ARGS
+    if default_args:
+        explicit += [Path(os.path.abspath(p)) for p in config.getini("localshade_suite")]
+    config.stash[_EXPLICIT] = list(dict.fromkeys(explicit))
+    config.stash[_SEEN] = set()
+
+
+def _path_setting(config, name: str) -> Path | None:
+    """A folder from the command line (relative to where pytest was started) or the ini file
+    (relative to the rootdir), else None."""
+    opt = config.getoption(name)
+    if opt:
+        return Path(config.invocation_params.dir) / opt
+    ini = config.getini(name)
+    if ini:
+        return Path(config.rootpath) / ini
+    return None
+
+
+def _out_dir(config) -> Path:
+    return _path_setting(config, "localshade_out") or Path(config.invocation_params.dir) / DEFAULT_OUT
+
+
+def _cache_root(config):
+    return _path_setting(config, "localshade_cache")
+
+
+# ---- collection -----------------------------------------------------------------------------
+
+def _is_suite_name(name: str) -> bool:
+    return any(fnmatch.fnmatchcase(name, p) for p in SUITE_PATTERNS)
+
+
+def pytest_collect_file(file_path: Path, parent):
+    if file_path.suffix != ".toml":
+        return None
+    explicit = parent.config.stash.get(_EXPLICIT, [])
+    if _is_suite_name(file_path.name) or Path(os.path.abspath(file_path)) in explicit:
+        return SuiteFile.from_parent(parent, path=file_path)
+    return None
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(session, config, items):
+    """Collect the explicit suites pytest did not visit (before -k/-m deselect items)."""
+    from _pytest.runner import collect_one_node
+
+    for path in config.stash.get(_EXPLICIT, []):
+        if path in config.stash[_SEEN]:
+            continue
+        node = SuiteFile.from_parent(session, path=path)
+        rep = collect_one_node(node)
+        config.hook.pytest_collectreport(report=rep)   # a bad suite is a collection error
+        if rep.passed:
+            items.extend(rep.result)
+
+
+class SuiteFile(pytest.File):
+    """A suite file: one :class:`CaseItem` per case."""
+
+    def collect(self):
+        from localshade.errors import InputError
+        from localshade.ci.suite import load_suite
+        # pytest creates a node for every file of a visited folder but collects only those the
+        # arguments select: a suite counts as collected here, not in pytest_collect_file.
+        self.config.stash[_SEEN].add(Path(os.path.abspath(self.path)))
+        try:
+            suite = load_suite(self.path)
+        except InputError as exc:
+            raise self.CollectError(f"localshade: {exc}") from None
+        for case in suite.cases:
+            yield CaseItem.from_parent(self, name=case.name, case=case)
+
+
+class CaseItem(pytest.Item):
+    """One case: render, compare with the cached reference, apply the limits."""
+
+    def __init__(self, *, case, **kwargs):
+        super().__init__(**kwargs)
+        self.case = case
+        self.result = None
+        self.add_marker("localshade")
+
+    def runtest(self):
+        from localshade.ci.check import ERROR, FAIL, PASS, format_case, run_case
+        out = _out_dir(self.config) / self.path.name.removesuffix(".toml")
+        res = run_case(self.case, cache=_cache_root(self.config), out_dir=out, images="failures")
+        self.result = res
+        self.user_properties.append(("localshade.status", res.status))
+        for row in res.rows:
+            self.user_properties.append((f"localshade.{row.name}", row.value))
+        if res.status == PASS:          # a failure's message is the table already
+            self.add_report_section("call", "localshade", format_case(res))
+        for w in res.warnings:
+            warnings.warn(LocalshadeWarning(f"{self.case.name}: {w}"), stacklevel=1)
+        if res.status == ERROR:
+            raise CaseError(res.error)
+        if res.status == FAIL:
+            raise CaseFailed(res)
+
+    def repr_failure(self, excinfo, style=None):
+        from localshade.ci.check import format_case
+        if isinstance(excinfo.value, CaseFailed):
+            res = excinfo.value.result
+            return (f"localshade case '{res.name}' ({res.scene}) exceeded its fail limits:\n"
+                    + format_case(res))
+        if isinstance(excinfo.value, CaseError):
+            return f"localshade: {excinfo.value}"
+        return super().repr_failure(excinfo, style=style)
+
+    def reportinfo(self):
+        return self.path, None, f"localshade case {self.case.name}"

@@ -1,0 +1,332 @@
+"""The ``local_phong`` Mitsuba integrator: the classic local illumination model in Dr.Jit.
+
+Mitsuba supplies camera rays, visibility (``scene.ray_intersect(..., coherent=True)``) and the
+film; everything that is illumination or shading is localshade's own code
+(:mod:`~localshade.local.lights`, :mod:`~localshade.local.illumination`, :mod:`~localshade.local.shading`),
+reading the local scene description built once per render by
+:mod:`~localshade.local.scene_import`.  It never calls ``bsdf.eval`` or ``emitter.sample_direction``.
+
+.. list-table:: Parameters
+   :header-rows: 1
+
+   * - name
+     - type
+     - meaning (default)
+   * - ``model``
+     - string
+     - preset ``textbook`` or ``physical`` (``physical``)
+   * - any :class:`~localshade.local.config.LocalModel` field
+     - string
+     - override, e.g. ``shading="gouraud"``, ``attenuation="1,0.1,0.01"``, ``shadows="true"``
+   * - ``unsupported``
+     - string
+     - ``error`` (refuse BSDFs without a Phong equivalent) or ``mask`` (render them black and
+       mark them in ``mask.Y``) (``error``)
+   * - ``per_light``
+     - boolean
+     - write one ``light_<id>.R/G/B`` layer per light (``false``)
+   * - ``bypass_film``
+     - boolean
+     - at 1 spp with a box filter, write the developed image straight from the sampling kernel
+       instead of through the film's image block (``false``; :func:`~localshade.local.render.make_local_integrator`
+       turns it on).  The result is bit-identical to Mitsuba's film at 1 spp (every pixel receives
+       one sample of weight 1, so the film computes ``(0 + v) / 1``); it skips one atomic add per
+       channel per sample, the clearing of the film storage and the develop pass, which for the
+       23+ channels of a local render cost more than the shading.  The film's own storage is
+       left empty, so ``film.bitmap()`` / ``film.write()`` show nothing: leave it off when a
+       caller (e.g. the ``mitsuba`` executable) writes the film instead of using the returned
+       tensor.  Other spp, filters and films always go through the film.
+
+Output (per sample, averaged by the film's box filter):  beauty radiance
+:math:`L = \\tfrac1π[K_a I_a + \\sum_l V_l I'_l (K_d (N·L)^+ + K_s s_l)] + L_e`, where
+:math:`V_l` is visibility (1 unless ``shadows``) and :math:`L_e` emitted radiance seen directly
+(environment background, area lights); AOVs ``ambient``, ``diffuse``, ``specular``,
+``emission`` (they sum to the beauty), ``albedo``, ``N``, ``P``, ``depth``, ``mask``.
+
+Scene example::
+
+    <integrator type="local_phong">
+        <string name="model" value="textbook"/>
+        <string name="shading" value="gouraud"/>
+    </integrator>
+
+Deliberately not done: interreflection, transmission, textures other than Kd, normal maps.
+"""
+from __future__ import annotations
+
+import math
+import re
+
+from localshade import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
+
+from localshade.local import config
+from localshade.local.config import LocalModel
+from localshade.local.description import LocalScene
+from localshade.local.shading import eval_points, light_terms, orient
+
+INV_PI = 1.0 / math.pi
+BASE_AOVS = ["ambient.R", "ambient.G", "ambient.B", "diffuse.R", "diffuse.G", "diffuse.B",
+             "specular.R", "specular.G", "specular.B", "emission.R", "emission.G", "emission.B",
+             "albedo.R", "albedo.G", "albedo.B", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z",
+             "depth.Z", "mask.Y"]
+
+
+def light_layer_name(source: str) -> str:
+    """EXR layer name for one light's contribution: ``light_<id>`` with safe characters."""
+    return "light_" + (re.sub(r"[^A-Za-z0-9_-]", "_", source) or "unnamed")
+
+
+class LocalPhongIntegrator(mi.SamplingIntegrator):
+    __doc__ = __doc__
+
+    def __init__(self, props=None):
+        props = props if props is not None else mi.Properties()
+        super().__init__(props)
+        name = props.get("model", "physical")
+        overrides = {}
+        for key in props.keys():
+            if key in ("model", "unsupported", "per_light", "hide_emitters", "max_depth", "bypass_film"):
+                continue
+            overrides[key] = props.get(key)
+        self.model: LocalModel = config.apply_overrides(config.preset(name), overrides)
+        self.unsupported = props.get("unsupported", "error")
+        self.per_light = bool(props.get("per_light", False))
+        self.hide = bool(props.get("hide_emitters", False))
+        self.bypass_film = bool(props.get("bypass_film", False))
+        self.desc: LocalScene | None = None
+        self._prepared_for = None
+        self.label = "<scene>"
+
+    # ---- configuration ----------------------------------------------------------------
+    def configure(self, model: LocalModel, *, per_light=None, unsupported=None, label=None):
+        """Set the model from Python (instead of plugin properties)."""
+        self.model = model
+        if per_light is not None:
+            self.per_light = per_light
+        if unsupported is not None:
+            self.unsupported = unsupported
+        if label is not None:
+            self.label = label
+        self.desc = None
+        self._prepared_for = None
+        return self
+
+    def prepare(self, scene, sensor, loaded=None):
+        """Build the local scene description (once per scene)."""
+        from localshade.local.scene_import import import_scene
+        from localshade.scene.loading import LoadedScene
+        if self.desc is not None and self._prepared_for is scene:
+            return self.desc
+        if loaded is None:
+            loaded = LoadedScene(scene=scene, sensor=sensor, path=None, label=self.label, spp=0,
+                                 resolution=tuple(sensor.film().crop_size()), sha256="")
+        self.desc = import_scene(loaded, self.model, unsupported=self.unsupported)
+        self._build_tables()
+        self._prepared_for = scene
+        return self.desc
+
+    def _build_tables(self):
+        """Per-material tables, indexed by shape: ``kd_table``, ``ks_table`` (``mi.Color3f``),
+        ``exponent_table`` (``mi.Float``).  Public on purpose: replacing them renders the scene
+        with other material values (:mod:`localshade.fit` differentiates through them)."""
+        d = self.desc
+        mats = d.materials
+        self.kd_table = mi.Color3f([m.kd[0] for m in mats], [m.kd[1] for m in mats], [m.kd[2] for m in mats])
+        self.ks_table = mi.Color3f([m.ks[0] for m in mats], [m.ks[1] for m in mats], [m.ks[2] for m in mats])
+        self.exponent_table = mi.Float([m.exponent for m in mats])
+        self._two = mi.Bool([m.two_sided for m in mats])
+        self._ok = mi.Bool([m.supported for m in mats])
+        self._is_mesh = mi.Bool([s.is_mesh for s in d.shapes])
+        self._textured = [(i, m.kd_texture) for i, m in enumerate(mats) if m.kd_texture is not None]
+        self._sources = list(dict.fromkeys(l.source for l in d.lights))
+
+    def light_layers(self) -> list[str]:
+        return [light_layer_name(s) for s in self._sources] if self.per_light and self.desc else []
+
+    def aov_names(self):
+        names = list(BASE_AOVS)
+        for layer in self.light_layers():
+            names += [f"{layer}.R", f"{layer}.G", f"{layer}.B"]
+        return names
+
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
+        self.prepare(scene, s)
+        if not (self.bypass_film and develop and self._film_bypass_applies(s, spp)):
+            return super().render(scene, sensor, seed, spp, develop, evaluate)
+        channels = self._developed_channels(scene, s, seed)
+        width, height = (int(x) for x in s.film().crop_size())
+        image = dr.empty(mi.Float, width * height * len(channels))
+        dr.scatter(image, mi.ArrayXf(channels), dr.arange(mi.UInt32, width * height))  # interleaved
+        result = mi.TensorXf(image, (height, width, len(channels)))
+        if evaluate:
+            dr.eval(result)
+            dr.sync_thread()
+        return result
+
+    def render_channels(self, scene, sensor=0, seed=0, spp=0):
+        """Render one sample per pixel; return the developed film channels as planar arrays.
+
+        The channels are those of :meth:`render`'s tensor (``R, G, B, [A]``, then
+        :meth:`aov_names`), each a row-major ``mi.Float`` of ``width × height`` values, evaluated,
+        bit-identical to ``render(...)[..., k]``.  Returns ``None`` where the film bypass does not
+        apply (spp > 1, another filter or film; see ``bypass_film``): then call :meth:`render`.
+        A caller that wants one array per channel (a Frame) saves the transposition of the
+        interleaved tensor, which at 1024² costs more than the render.
+        """
+        s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
+        self.prepare(scene, s)
+        if not self._film_bypass_applies(s, spp):
+            return None
+        channels = self._developed_channels(scene, s, seed)
+        dr.eval(*channels)
+        dr.sync_thread()
+        return channels
+
+    # ---- 1-spp renders without the film's image block (``bypass_film``) -----------------
+    @staticmethod
+    def _film_bypass_applies(sensor, spp) -> bool:
+        """True where :meth:`_developed_channels` reproduces Mitsuba's film bit for bit."""
+        film = sensor.film()
+        n = int(spp) if spp else int(sensor.sampler().sample_count())
+        return (n == 1 and mi.variant().startswith("llvm") and mi.is_rgb
+                and film.class_name() == "HDRFilm" and film.rfilter().is_box_filter()
+                and not film.sample_border()
+                and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
+                and re.search(r"pixel_format = rgba?,", str(film)) is not None)
+
+    def _developed_channels(self, scene, sensor, seed) -> list:
+        """Mitsuba's ``SamplingIntegrator::render`` + ``render_sample`` + ``HDRFilm::develop`` for
+        one sample per pixel and a box filter: the developed value of every film channel.
+
+        Sample ``i`` is pixel ``i`` (row-major), seeded as Mitsuba seeds it, so the rays and
+        values are Mitsuba's own.  The film would store ``0 + v`` (an atomic add into cleared
+        storage) with weight 1 and develop ``(0 + v) / 1``: that is ``v`` except that ``-0``
+        becomes ``+0``, which the ``select`` below reproduces.
+        """
+        film, sampler = sensor.film(), sensor.sampler()
+        sampler.set_sample_count(1)
+        film.prepare(self.aov_names())
+        size = film.crop_size()
+        width, height = int(size[0]), int(size[1])
+        n = width * height
+        sampler.set_samples_per_wavefront(1)
+        sampler.seed(seed, n)
+
+        # ---- Sample positions and camera rays (as render_sample) ----
+        idx = dr.arange(mi.UInt32, n)
+        row = idx // width
+        pixel = mi.Vector2i(mi.Int32(idx - row * width), mi.Int32(row)) + mi.Vector2i(film.crop_offset())
+        scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
+        offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+        sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
+        aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+        time = mi.Float(sensor.shutter_open())
+        if sensor.shutter_open_time() > 0.0:
+            time += sampler.next_1d(True) * sensor.shutter_open_time()
+        ray, ray_weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+        if ray.has_differentials:
+            ray.scale_differential(1.0)
+
+        # ---- Sample, then the film's channels R, G, B, [A], AOVs (the weight is 1) ----
+        L, valid, aovs = self.sample(scene, sampler, ray, None, True)
+        rgb = mi.Color3f(ray_weight * L)
+        channels = [rgb[0], rgb[1], rgb[2]]
+        if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
+            channels.append(dr.select(valid, mi.Float(1.0), mi.Float(0.0)))
+        channels += aovs
+        developed = []
+        for value in channels:
+            value = mi.Float(value)
+            if dr.width(value) != n:                                 # a literal: one value per pixel
+                value = value + dr.zeros(mi.Float, n)
+            developed.append(dr.select(value == 0.0, 0.0, value))   # -0 -> +0, as 0 + v
+        return developed
+
+    # ---- per-sample evaluation -----------------------------------------------------------
+    def sample(self, scene, sampler, ray, medium=None, active=True):
+        model, desc = self.model, self.desc
+        active = mi.Bool(active)
+        si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
+        hit = active & si.is_valid()
+
+        # ---- Material lookup ----
+        reg = dr.reinterpret_array(mi.UInt32, si.shape)
+        shape = dr.gather(mi.UInt32, desc.shape_lookup, reg, hit)
+        kd = dr.gather(mi.Color3f, self.kd_table, shape, hit)
+        for i, bsdf in self._textured:
+            m = hit & (shape == i)
+            kd = dr.select(m, bsdf.eval_diffuse_reflectance(si, m), kd)
+        ks = dr.gather(mi.Color3f, self.ks_table, shape, hit)
+        n_exp = dr.gather(mi.Float, self.exponent_table, shape, hit)
+        two_sided = dr.gather(mi.Bool, self._two, shape, hit)
+        supported = dr.gather(mi.Bool, self._ok, shape, hit)
+        is_mesh = dr.gather(mi.Bool, self._is_mesh, shape, hit)
+
+        # ---- Orientation: one-sided materials are black from behind (as Mitsuba's BSDFs) ----
+        # Phong shading decides by the shading normal (as Mitsuba's BSDFs do); flat and Gouraud
+        # by the geometric normal, as a rasteriser's winding test would.
+        to_viewer = -ray.d
+        side_n = si.sh_frame.n if model.shading in ("phong", "unlit") else si.n
+        front = dr.dot(side_n, to_viewer) > 0.0
+        lit = hit & supported & (front | two_sided)
+        flip = ~front
+
+        # ---- Emission seen directly (environment background, area lights) ----
+        emission = mi.Color3f(0.0)
+        if not self.hide:
+            env = scene.environment()
+            if env is not None:
+                emission = dr.select(hit, emission, mi.Color3f(env.eval(si, ~hit)))
+            # null emitter pointers return zero from a vectorised call
+            emission += dr.select(hit, mi.Color3f(si.emitter(scene, hit).eval(si, hit)), 0.0)
+
+        ambient = mi.Color3f(0.0)
+        diffuse = mi.Color3f(0.0)
+        specular = mi.Color3f(0.0)
+        per_light = []
+        if model.shading == "unlit":
+            diffuse = dr.select(hit & supported, kd, 0.0)
+        else:
+            # ---- Ambient: once, not per light ----
+            if model.ambient == "constant":
+                ia = dr.opaque(mi.Color3f, desc.ambient) + model.ambient_intensity
+                ka = kd if model.ambient_ka == "diffuse" else kd + ks
+                ambient = dr.select(lit, INV_PI * ka * ia, 0.0)
+            # ---- Direct terms, one light at a time (unrolled) ----
+            points = orient(eval_points(model, desc, si, ray, shape, is_mesh, lit), flip & two_sided)
+            terms = light_terms(points, desc, n_exp, model)
+            for light, (d_l, s_l) in zip(desc.lights, terms):
+                vis = mi.Bool(lit)
+                if model.shadows:
+                    if light.kind == "directional":
+                        shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
+                    else:
+                        shadow_ray = si.spawn_ray_to(dr.opaque(mi.Point3f, light.position))
+                    vis &= ~scene.ray_test(shadow_ray, lit)
+                c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
+                c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
+                diffuse += c_d
+                specular += c_s
+                per_light.append((light.source, c_d + c_s))
+
+        L = ambient + diffuse + specular + emission
+        n_out = dr.select(hit, dr.select(flip & two_sided, -si.sh_frame.n, si.sh_frame.n), 0.0)
+        aovs = [*ambient, *diffuse, *specular, *emission, *dr.select(hit, kd, 0.0), *n_out,
+                *dr.select(hit, si.p, 0.0), dr.select(hit, si.t, 0.0),
+                dr.select(hit & ~supported, 1.0, 0.0)]
+        if self.per_light:
+            for src in self._sources:
+                acc = mi.Color3f(0.0)
+                for s, c in per_light:
+                    if s == src:
+                        acc += c
+                aovs += [*acc]
+        # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
+        valid = hit | (scene.environment() is not None and not self.hide)
+        return mi.Spectrum(L), valid, aovs

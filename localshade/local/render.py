@@ -1,0 +1,216 @@
+"""Render a scene with a Mitsuba integrator into a :class:`~localshade.io.frame.Frame`.
+
+:func:`render_local` runs the ``local_phong`` integrator; :mod:`localshade.reference.direct` uses
+:func:`render_frame` with Mitsuba's own integrators.  Both go through the same sensor
+(:func:`localshade.scene.loading.load_scene`) and the same pass schedule, so equal ``spp`` and
+``seed`` give images registered sample for sample.
+
+Long renders are split into passes of at most :data:`SAMPLES_PER_PASS` samples (a progress bar
+counts them); pass ``i`` uses seed ``seed + i·PASS_SEED_STRIDE``, and pixels average the
+passes (equal sample counts, box filter).  A single-pass render equals ``mi.render(seed=seed)``.
+"""
+from __future__ import annotations
+
+import contextlib
+import json
+import signal
+import threading
+import time
+
+import numpy as np
+
+from localshade._version import __version__
+from localshade.local.config import LocalModel
+from localshade.io.frame import Frame
+from localshade.scene.loading import SAMPLES_PER_PASS, LoadedScene, load_scene, tessellated
+
+PASS_SEED_STRIDE = 1_000_003
+
+
+@contextlib.contextmanager
+def _interrupts():
+    """Record Ctrl-C during a render pass.
+
+    Mitsuba's own SIGINT handler (installed around every ``Integrator.render`` call) cancels
+    the render and returns a *partial* image, then passes the signal on — except when the
+    calls nest (a Python ``render`` override calling ``super().render``), where the signal is
+    lost and only ``integrator.should_stop()`` tells.  A KeyboardInterrupt raised inside its
+    custom op would surface as some other error.  So the signal is recorded here, both are
+    checked once the pass has returned, and the partial image is never used.
+    """
+    flag: list = []
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+    prev = signal.signal(signal.SIGINT, lambda *_: flag.append(True))
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, prev)
+
+
+def pass_schedule(resolution, spp: int) -> list[int]:
+    """Samples per pixel of each pass (equal sizes, at most SAMPLES_PER_PASS samples each)."""
+    w, h = resolution
+    per = max(1, SAMPLES_PER_PASS // max(1, w * h))
+    n = -(-spp // per)
+    while spp % n:
+        n += 1
+    return [spp // n] * n
+
+
+def versions() -> dict:
+    import drjit as dr
+    import mitsuba as mi
+    return {"localshade": __version__, "mitsuba": mi.__version__, "drjit": dr.__version__,
+            "variant": mi.variant()}
+
+
+def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bool = False,
+                 channel_names: list[str] | None = None, desc: str = "render") -> Frame:
+    """Render ``loaded`` with ``integrator`` over the pass schedule; return the developed Frame.
+
+    Channels: the film's ``R,G,B,A`` then the integrator's AOVs, in the film's order.
+    """
+    import drjit as dr
+    import mitsuba as mi
+    schedule = pass_schedule(loaded.resolution, loaded.spp)
+    if len(schedule) == 1 and channel_names is not None:
+        with _interrupts() as interrupted:
+            frame = _render_planar(loaded, integrator, spp=schedule[0], seed=seed, channel_names=channel_names)
+        if interrupted or integrator.should_stop():
+            raise KeyboardInterrupt
+        if frame is not None:
+            return frame
+    # Passes accumulate on the device, in float64 when there are several (the same float32 ->
+    # float64 conversions, sums in pass order, division and rounding to float32 as NumPy did on
+    # the host): no per-pass host copy of the whole film.
+    multi = len(schedule) > 1
+    acc = None
+    shape = None
+    bar = None
+    if progress and multi:
+        from tqdm import tqdm
+        bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
+    try:
+        for i, spp in enumerate(schedule):
+            with _interrupts() as interrupted:
+                img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
+                                seed=seed + i * PASS_SEED_STRIDE)
+                shape = tuple(img.shape)
+                a = mi.Float64(img.array) if multi else mi.Float(img.array)
+                acc = a if acc is None else acc + a
+                dr.eval(acc)                      # the pass renders here
+            # Mitsuba's own handler may have taken the signal: it cancels the integrator
+            if interrupted or integrator.should_stop():
+                raise KeyboardInterrupt
+            if bar is not None:
+                bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    if multi:
+        acc = mi.Float(acc / len(schedule))
+    dr.sync_thread()
+    if channel_names is None:
+        bmp = loaded.sensor.film().bitmap()
+        st = bmp.struct_()
+        channel_names = [st[i].name for i in range(len(st))]
+    if len(channel_names) != shape[2]:
+        raise RuntimeError(f"film has {shape[2]} channels but {len(channel_names)} names")
+    planes = _planes(acc, shape)
+    return Frame({name: planes[i] for i, name in enumerate(channel_names)})
+
+
+def _planes(values, shape):
+    """An interleaved H×W×C Dr.Jit array → a C×H×W NumPy array (transposed on the device,
+    one contiguous array per channel; NumPy's strided copies of each channel cost more)."""
+    import drjit as dr
+    import mitsuba as mi
+    h, w, c = shape
+    n = h * w
+    idx = dr.arange(mi.UInt32, n * c)
+    channel = idx // n
+    planar = dr.gather(mi.Float, values, (idx - channel * n) * c + channel)
+    return np.array(planar, dtype=np.float32).reshape(c, h, w)
+
+
+def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, channel_names: list[str]):
+    """One pass through ``integrator.render_channels`` (one array per channel), or None.
+
+    Integrators that can deliver planar channels (the local integrator at 1 spp) skip the
+    interleaved film tensor and its transposition into a Frame's per-channel arrays, which at
+    1024² with ~27 channels cost several times the render itself.  Same values, bit for bit.
+    """
+    render_channels = getattr(integrator, "render_channels", None)
+    if render_channels is None:
+        return None
+    planes = render_channels(loaded.scene, loaded.sensor, seed=seed, spp=spp)
+    if planes is None:
+        return None
+    if len(channel_names) != len(planes):
+        raise RuntimeError(f"film has {len(planes)} channels but {len(channel_names)} names")
+    w, h = (int(x) for x in loaded.sensor.film().crop_size())
+    return Frame({name: np.array(p, dtype=np.float32).reshape(h, w) for name, p in zip(channel_names, planes)})
+
+
+def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict) -> dict:
+    return {
+        "renderer": renderer,
+        "scene": loaded.label,
+        "scene_sha256": loaded.sha256,
+        "spp": loaded.spp,
+        "seed": seed,
+        "resolution": f"{loaded.resolution[0]}x{loaded.resolution[1]}",
+        "versions": json.dumps(versions(), sort_keys=True),
+        "settings": json.dumps(settings, sort_keys=True, default=str),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "units": "radiance W m^-2 sr^-1 per RGB channel (linear Rec.709); depth.Z = ray distance in scene units",
+    }
+
+
+def make_local_integrator(model: LocalModel, *, per_light: bool = False, unsupported: str = "error",
+                          label: str = "<scene>"):
+    """A ``local_phong`` integrator configured with ``model``."""
+    from localshade import runtime
+    mi = runtime.init()
+    # bypass_film: the project reads the returned tensor, never the film (see the integrator)
+    integ = mi.load_dict({"type": "local_phong", "bypass_film": True})
+    return integ.configure(model, per_light=per_light, unsupported=unsupported, label=label)
+
+
+def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int = 0, resolution=None,
+                 per_light: bool = False, unsupported: str = "error", progress: bool = False,
+                 loaded: LoadedScene | None = None, params: dict | None = None) -> Frame:
+    """Render ``scene`` (path, dict or :class:`LoadedScene`) with the local model.
+
+    Returns a Frame with the beauty, the ``ambient/diffuse/specular/emission`` layers (they sum
+    to the beauty), ``albedo``, ``N``, ``P``, ``depth``, ``mask`` and, with ``per_light``, one
+    ``light_<id>`` layer per light, plus provenance attributes.
+    """
+    from localshade.local.scene_import import import_scene
+    if loaded is None:
+        loaded = load_scene(scene, resolution=resolution, spp=spp, params=params, tessellate=model.tessellate)
+    elif model.tessellate and loaded.tessellated != model.tessellate:
+        loaded = tessellated(loaded, model.tessellate)
+    integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)
+    integ.desc = import_scene(loaded, model, unsupported=unsupported)
+    integ._build_tables()
+    integ._prepared_for = loaded.scene
+    names = ["R", "G", "B", "A"] + integ.aov_names()
+    frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local")
+    _drop_empty_emission(frame)
+    frame.attributes.update(provenance(loaded, seed=seed, renderer="local_phong",
+                                       settings={"model": model.to_dict(), "per_light": per_light,
+                                                 "unsupported": unsupported}))
+    frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
+    return frame
+
+
+def _drop_empty_emission(frame: Frame) -> None:
+    """Keep the ``emission`` layer only where something emissive is seen."""
+    if all(not np.any(frame.channels[f"emission.{c}"]) for c in "RGB"):
+        for c in "RGB":
+            del frame.channels[f"emission.{c}"]
+    if not np.any(frame.channels["mask.Y"]):
+        del frame.channels["mask.Y"]

@@ -1,0 +1,3 @@
+"""The physically based reference: Mitsuba ``direct`` (or ``path``) renders registered with the
+local ones (``direct``: the per-light sum for delta lights), the energy-normalised ``phong`` BSDF
+plugin (``phong_bsdf``) and the content-addressed reference cache (``cache``)."""

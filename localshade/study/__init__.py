@@ -1,0 +1,2 @@
+"""Accuracy studies: grid sweeps over scenes and model settings (``runner``) and their plots
+(``plots``)."""
