@@ -1,0 +1,436 @@
+r"""Fit the local model's parameters to the reference: the best the local model can do.
+
+The accuracy of the local model against Mitsuba's ``direct`` splits in two: the error of the
+*mapping* (Kd, Ks, n chosen from the BSDF by :mod:`localshade.local.materials`, e.g.
+n = 2/α² − 2) and the error no choice of parameters removes, the *model* error.  :func:`fit_scene`
+measures the second by minimising the comparison metric over the parameters
+(:mod:`localshade.fit.parameters`)
+
+.. math:: \theta^* = \arg\min_\theta \; \mathrm{relMSE}\big(I_\mathrm{ref},\, I_\mathrm{local}(\theta)\big)
+
+with reverse-mode AD through the local integrator (Dr.Jit; Jakob et al. 2022, *Dr.Jit: a
+just-in-time compiler for differentiable rendering*) and Adam (Kingma and Ba 2015,
+``mi.ad.Adam``).  Each iteration renders the local model at 1 spp through the integrator's
+``render_channels`` path (pixel centres with the box filter and the stratified, unjittered
+sampler of :func:`localshade.scene.loading.load_scene`); ``fit_spp`` > 1 averages that many 1-spp
+renders of seeds ``seed + k·PASS_SEED_STRIDE``.  The measured pixels are those
+:func:`localshade.measure.compare.compare_frames` measures (coverage, unsupported materials), so
+the loss at the start is the mapped comparison's relMSE (float32 vs float64 aside).
+
+The parameters the lowest loss was seen with are kept (Adam need not end on its best iterate),
+rendered through the film at the scene's spp into the fitted frame, and measured by
+``compare_frames`` exactly as ``localshade compare`` would; the mapped frame is
+:func:`localshade.local.render.render_local`'s.
+
+Light intensities (``intensity``) scale each light's contribution, which the model is linear in:
+beauty = ambient + emission + Σ_l s_l · light_l, from the integrator's per-light layers.  Fitting
+them together with Kd and Ks is degenerate (only products are determined); fit one of the two.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from localshade.errors import InputError, UnsupportedError
+from localshade.fit import losses
+from localshade.fit.parameters import (DEFAULT_PARAMS, LEARNING_RATES, N_MIN, parse_params, parse_start,
+                                       project_pair)
+from localshade.io.frame import Frame
+from localshade.local.config import LocalModel
+from localshade.local.materials import N_MAX
+from localshade.local.render import PASS_SEED_STRIDE, make_local_integrator, provenance, render_frame, render_local
+from localshade.measure.compare import Comparison, compare_frames
+from localshade.scene.loading import LoadedScene, load_scene, tessellated
+
+MAX_ITERATIONS = 100_000
+MAX_FIT_SPP = 64
+
+
+@dataclass
+class FitResult:
+    """A fit: parameters before and after, both comparisons, the loss curve, the settings."""
+
+    materials: dict             # shape id -> {"mapped", "fitted", "fitted_params", "bsdf", "mapping", ...}
+    lights: dict                # light source id -> {"mapped", "fitted", "scale"} (intensity fits only)
+    mapped: Comparison          # reference vs render_local (the mapped parameters)
+    fitted: Comparison          # reference vs the fitted frame
+    loss: list                  # loss per iteration, then the loss at the final parameters
+    best_iteration: int
+    settings: dict
+    departures: object          # localshade.local.departures.Departures
+    frame: Frame                # the fitted local render
+    mapped_frame: Frame
+    reference: Frame
+    seconds: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """The ``FIT.json`` content (see ``localshade fit --help``)."""
+        import json
+        keys = [k for k in self.fitted.metrics if k in self.mapped.metrics]
+        return {
+            "scene": self.settings.get("scene"),
+            "materials": self.materials,
+            "lights": self.lights,
+            "relmse": {"mapped": self.mapped.metrics["relmse"], "fitted": self.fitted.metrics["relmse"]},
+            "metrics": {"mapped": {k: self.mapped.metrics[k] for k in keys},
+                        "fitted": {k: self.fitted.metrics[k] for k in keys}},
+            "parameters": self.fitted.parameters,
+            "mask": self.fitted.mask.to_dict(),
+            "iterations": self.settings["iterations"],
+            "best_iteration": self.best_iteration,
+            "loss": {"metric": self.settings["loss"], "curve": self.loss},
+            "settings": self.settings,
+            "departures": json.loads(self.departures.to_json()),
+            "seconds": self.seconds,
+        }
+
+
+# ---- the parameter vector -------------------------------------------------------------------
+
+def _free_entries(desc, params, materials, label):
+    """Which (material, parameter) entries are free; an id → index map; notes on skipped ones."""
+    ids = [s.id for s in desc.shapes]
+    if materials is not None:
+        for m in materials:
+            if m not in ids:
+                raise InputError("--materials", f"unknown material (shape) id '{m}' in {label} "
+                                                f"(valid: {', '.join(ids) or 'none'})")
+            if not desc.materials[ids.index(m)].supported:
+                raise InputError("--materials", f"shape '{m}' has an unsupported BSDF (masked): nothing to fit")
+    chosen = set(ids if materials is None else materials)
+    free = {p: [False] * len(ids) for p in ("kd", "ks", "exponent")}
+    notes = {}
+    for i, (sid, mat) in enumerate(zip(ids, desc.materials)):
+        if sid not in chosen or not mat.supported:
+            continue
+        for p in ("kd", "ks", "exponent"):
+            if p not in params:
+                continue
+            if p == "kd" and mat.kd_texture is not None:
+                notes.setdefault(sid, []).append("Kd is textured: not fitted")
+                continue
+            free[p][i] = True
+    return ids, free, notes
+
+
+def _start(desc, ids, sources, free, starts):
+    """Mapped tables and start values (numpy): kd, ks (S×3), exponent (S), intensity scale (L×3)."""
+    kd0 = np.array([m.kd for m in desc.materials], np.float64).reshape(-1, 3)
+    ks0 = np.array([m.ks for m in desc.materials], np.float64).reshape(-1, 3)
+    n0 = np.array([m.exponent for m in desc.materials], np.float64)
+    kd, ks, n = kd0.copy(), ks0.copy(), n0.copy()
+    scale = np.ones((len(sources), 3))
+    for s in starts:
+        if s.name == "intensity":
+            if s.target is not None and s.target not in sources:
+                raise InputError(f"--start {s.target}.intensity", f"unknown light id (valid: {', '.join(sources)})")
+            rows = [sources.index(s.target)] if s.target else range(len(sources))
+            for r in rows:
+                scale[r] = s.value
+            continue
+        if s.target is not None and s.target not in ids:
+            raise InputError(f"--start {s.target}.{s.name}", f"unknown material (shape) id (valid: {', '.join(ids)})")
+        rows = [ids.index(s.target)] if s.target else [i for i in range(len(ids)) if free[s.name][i]]
+        for r in rows:
+            if not free[s.name][r]:
+                raise InputError(f"--start {s.target or ''}.{s.name}".replace(" .", " "),
+                                 f"'{ids[r]}.{s.name}' is not being fitted (see --params and --materials)")
+            if s.name == "kd":
+                kd[r] = s.value
+            elif s.name == "ks":
+                ks[r] = s.value
+            else:
+                n[r] = s.value[0]
+    n = np.clip(n, N_MIN, N_MAX)
+    return (kd0, ks0, n0), (kd, ks, n, scale)
+
+
+def _rows(a) -> np.ndarray:
+    """A Dr.Jit colour array as numpy (3×N) → N×3."""
+    return np.asarray(a, np.float64).reshape(3, -1).T
+
+
+def _material_record(mat, kd, ks, n) -> dict:
+    return {"kd": [float(x) for x in kd], "ks": [float(x) for x in ks], "exponent": float(n)}
+
+
+# ---- the fit --------------------------------------------------------------------------------
+
+def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PARAMS, materials=None, start=None,
+              iterations: int = 100, metric: str = "relmse", eps: float | None = None, spp: int | None = None,
+              fit_spp: int = 1, seed: int = 0, resolution=None, scene_params: dict | None = None,
+              energy_conserving: bool = False, learning_rate: float = 1.0, unsupported: str = "error",
+              loaded: LoadedScene | None = None, reference: Frame | None = None, progress=None) -> FitResult:
+    """Fit per-material Kd, Ks, n (and optionally per-light intensity) to the reference.
+
+    Parameters
+    ----------
+    scene : path or dict, optional
+        The scene (or give ``loaded``).
+    model : LocalModel
+        The local model whose parameters are fitted (e.g. ``physical`` with ``shadows=true``).
+    params : str or sequence
+        Subset of ``kd, ks, exponent, intensity`` (:mod:`localshade.fit.parameters`).
+    materials : sequence of str, optional
+        Shape ids to fit (default: every shape with a supported BSDF).
+    start : list of str or dict, optional
+        Start values ``KEY=VALUE`` (default: the mapped values).
+    iterations : int
+        Adam steps (0: only measure the mapped parameters).
+    metric : str
+        Loss: ``relmse`` (default, ε = 1e-2), ``rmse``, ``mae``, ``smape`` (:mod:`localshade.fit.losses`).
+    spp, seed, resolution, scene_params
+        As :func:`localshade.scene.loading.load_scene`; ``spp`` is the reference's and the fitted
+        frame's sample count.
+    fit_spp : int
+        1-spp renders averaged per iteration (default 1).
+    energy_conserving : bool
+        Keep Kd + Ks ≤ 1 per channel.
+    learning_rate : float
+        Factor on :data:`~localshade.fit.parameters.LEARNING_RATES`.
+    reference : Frame, optional
+        A reference already rendered for ``loaded`` (same resolution, spp and seed); default:
+        :func:`localshade.reference.direct.render_reference`.
+    progress : callable, optional
+        ``progress(iteration, iterations, loss)`` after every iteration.
+
+    Raises
+    ------
+    InputError
+        Bad settings, unknown ids, or nothing to fit.
+    UnsupportedError
+        A render setup without the 1-spp film-bypass path (non-LLVM variant, another film).
+    """
+    import drjit as dr
+    import mitsuba as mi
+    t_start = time.perf_counter()
+    if model is None:
+        raise InputError("fit", "no local model given")
+    params = parse_params(params)
+    loss_spec = losses.check_loss(metric, eps)
+    starts = parse_start(start)
+    if not isinstance(iterations, int) or isinstance(iterations, bool) or not 0 <= iterations <= MAX_ITERATIONS:
+        raise InputError("--iterations", f"must be an integer in 0..{MAX_ITERATIONS}, got {iterations!r}")
+    if not isinstance(fit_spp, int) or not 1 <= fit_spp <= MAX_FIT_SPP:
+        raise InputError("--fit-spp", f"must be an integer in 1..{MAX_FIT_SPP}, got {fit_spp!r}")
+    if not (isinstance(learning_rate, (int, float)) and math.isfinite(learning_rate) and learning_rate > 0):
+        raise InputError("--learning-rate", f"must be a finite number > 0, got {learning_rate!r}")
+    if seed < 0:
+        raise InputError("--seed", f"must be >= 0, got {seed}")
+    if materials is not None and isinstance(materials, str):
+        materials = [m.strip() for m in materials.split(",") if m.strip()]
+
+    # ---- Reference, once (untessellated: the reference sees the scene's own shapes) ----
+    if loaded is None:
+        if scene is None:
+            raise InputError("fit", "no scene given")
+        loaded = load_scene(scene, resolution=resolution, spp=spp, params=scene_params)
+    if reference is None:
+        from localshade.reference.direct import render_reference
+        reference = render_reference(None, loaded=loaded, seed=seed)
+    t_ref = time.perf_counter()
+    if model.tessellate and loaded.tessellated != model.tessellate:
+        loaded = tessellated(loaded, model.tessellate)
+
+    # ---- The mapped parameters, measured as `localshade compare` would ----
+    mapped_frame = render_local(None, model, loaded=loaded, seed=seed, unsupported=unsupported)
+    mapped_cmp = compare_frames(reference, mapped_frame)
+
+    # ---- The integrator whose tables are replaced by differentiable arrays ----
+    fit_light = "intensity" in params
+    integ = make_local_integrator(model, per_light=fit_light, unsupported=unsupported, label=loaded.label)
+    desc = integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
+    ids, free, notes = _free_entries(desc, params, materials, loaded.label)
+    sources = list(dict.fromkeys(light.source for light in desc.lights))
+    if fit_light and not sources:
+        raise InputError(loaded.label, "nothing to fit: --params intensity but the local model has no lights")
+    if not any(any(v) for v in free.values()) and not fit_light:
+        why = "no shape has a supported BSDF" if not any(m.supported for m in desc.materials) else \
+            "no (material, parameter) pair is free (textured Kd, --materials, --params)"
+        raise InputError(loaded.label, f"nothing to fit: {why}")
+    (kd0, ks0, n0), (kd_s, ks_s, n_s, scale_s) = _start(desc, ids, sources, free, starts)
+    free_kd, free_ks, free_n = mi.Bool(free["kd"]), mi.Bool(free["ks"]), mi.Bool(free["exponent"])
+    c3 = lambda a: mi.Color3f(*(a[:, c].tolist() for c in range(3)))  # noqa: E731
+    kd_fixed, ks_fixed, n_fixed = c3(kd0), c3(ks0), mi.Float(n0.tolist())
+
+    opt = mi.ad.Adam(lr=LEARNING_RATES["kd"] * learning_rate)
+    kinds = []
+    if any(free["kd"]):
+        kinds.append("kd")
+    if any(free["ks"]):
+        kinds.append("ks")
+    kd_v, ks_v = c3(kd_s), c3(ks_s)
+    if energy_conserving:
+        kd_v, ks_v = project_pair(dr, kd_v, ks_v, free_kd, free_ks)
+    if "kd" in kinds:
+        opt["kd"] = kd_v
+    if "ks" in kinds:
+        opt["ks"] = ks_v
+    if any(free["exponent"]):
+        opt["log_exponent"] = dr.log(mi.Float(n_s.tolist()))
+        kinds.append("log_exponent")
+    if fit_light:
+        opt["log_intensity"] = dr.log(c3(scale_s))
+        kinds.append("log_intensity")
+    opt.set_learning_rate({k: LEARNING_RATES[k] * learning_rate for k in kinds})
+
+    # ---- Target, mask and the channel layout of render_channels ----
+    included = mapped_cmp.included
+    count = int(included.sum())
+    w = mi.Float(included.reshape(-1).astype(np.float32))
+    target = [mi.Float(np.asarray(reference.channels[c], np.float32).reshape(-1)) for c in "RGB"]
+    aov = integ.aov_names()
+
+    def tables():
+        kd = dr.select(free_kd, opt["kd"], kd_fixed) if "kd" in kinds else kd_fixed
+        ks = dr.select(free_ks, opt["ks"], ks_fixed) if "ks" in kinds else ks_fixed
+        n = dr.select(free_n, dr.exp(opt["log_exponent"]), n_fixed) if "log_exponent" in kinds else n_fixed
+        scale = dr.exp(opt["log_intensity"]) if fit_light else None
+        return kd, ks, n, scale
+
+    def render(scale):
+        acc = None
+        for k in range(fit_spp):
+            ch = integ.render_channels(loaded.scene, loaded.sensor, seed=seed + k * PASS_SEED_STRIDE, spp=1)
+            if ch is None:
+                raise UnsupportedError(loaded.label, "fit needs the integrator's 1-spp film-bypass path "
+                                                     f"(LLVM variant, box filter, RGB(A) HDR film); variant {mi.variant()}")
+            at = {name: ch[len(ch) - len(aov) + i] for i, name in enumerate(aov)}
+            if scale is None:
+                rgb = ch[:3]
+            else:
+                rgb = []
+                for c, cn in enumerate("RGB"):
+                    v = at[f"ambient.{cn}"] + at[f"emission.{cn}"]
+                    for j, layer in enumerate(integ.light_layers()):
+                        v = v + dr.gather(mi.Color3f, scale, j)[c] * at[f"{layer}.{cn}"]
+                    rgb.append(v)
+            acc = rgb if acc is None else [a + b for a, b in zip(acc, rgb)]
+        return acc if fit_spp == 1 else [a / fit_spp for a in acc]
+
+    def snapshot():
+        return {k: np.array(opt[k], np.float64) for k in kinds}
+
+    curve, best, best_it, influences = [], None, 0, {}
+    for it in range(iterations + 1):
+        kd, ks, n, scale = tables()
+        integ.kd_table, integ.ks_table, integ.exponent_table = kd, ks, n
+        value = losses.loss(dr, loss_spec["name"], target, render(scale), w, count, loss_spec.get("eps"))
+        v = float(value[0])
+        if not math.isfinite(v):
+            raise InputError(loaded.label, f"the loss became {v} at iteration {it}; lower --learning-rate")
+        curve.append(v)
+        if best is None or v < best[0]:
+            best, best_it = (v, snapshot()), it
+        if it == iterations:
+            break
+        dr.backward(value)
+        if it == 0:
+            influences = {k: np.abs(np.array(dr.grad(opt[k]), np.float64)) for k in kinds}
+        opt.step()
+        # ---- projection onto the valid ranges ----
+        if "kd" in kinds or "ks" in kinds:
+            kd = opt["kd"] if "kd" in kinds else kd_fixed
+            ks = opt["ks"] if "ks" in kinds else ks_fixed
+            if energy_conserving:
+                kd, ks = project_pair(dr, kd, ks, free_kd, free_ks)
+            if "kd" in kinds:
+                opt["kd"] = dr.maximum(kd, 0.0)
+            if "ks" in kinds:
+                opt["ks"] = dr.maximum(ks, 0.0)
+        if "log_exponent" in kinds:
+            opt["log_exponent"] = dr.clip(opt["log_exponent"], math.log(N_MIN), math.log(N_MAX))
+        if progress is not None:
+            progress(it + 1, iterations, v)
+    t_fit = time.perf_counter()
+
+    # ---- The best parameters, as plain numbers ----
+    vals = best[1]
+    kd_f = np.where(np.array(free["kd"])[:, None], _rows(vals["kd"]), kd0) if "kd" in vals else kd0
+    ks_f = np.where(np.array(free["ks"])[:, None], _rows(vals["ks"]), ks0) if "ks" in vals else ks0
+    n_f = np.where(free["exponent"], np.exp(vals["log_exponent"]).reshape(-1), n0) if "log_exponent" in vals else n0
+    scale_f = np.exp(_rows(vals["log_intensity"])) if fit_light else np.ones((len(sources), 3))
+    # a material "influences the loss" when one of its free parameters had a non-zero gradient
+    shape_grad = {k: (_rows(g).sum(axis=1) if k in ("kd", "ks") else g.reshape(-1))
+                  for k, g in influences.items() if k != "log_intensity"}
+
+    mats = {}
+    for i, (sid, mat) in enumerate(zip(ids, desc.materials)):
+        fitted = [p for p in ("kd", "ks", "exponent") if free[p][i]]
+        seen = any(shape_grad[k][i] > 0 for k in shape_grad if free[k.replace("log_", "")][i])
+        mats[sid] = {"bsdf": mat.bsdf, "mapping": mat.mapping, "fitted_params": fitted,
+                     "mapped": _material_record(mat, kd0[i], ks0[i], n0[i]),
+                     "fitted": _material_record(mat, kd_f[i], ks_f[i], n_f[i]),
+                     "influences_loss": bool(seen) if fitted else None,
+                     "notes": notes.get(sid, [])}
+    lights = {}
+    if fit_light:
+        for j, src in enumerate(sources):
+            own = [light for light in desc.lights if light.source == src]
+            lights[src] = {"points": len(own), "scale": [float(x) for x in scale_f[j]],
+                           "mapped": [float(x) for x in own[0].intensity],
+                           "fitted": [float(a * b) for a, b in zip(own[0].intensity, scale_f[j])]}
+
+    settings = {"scene": loaded.label, "model": model.to_dict(), "params": list(params),
+                "materials": materials, "start": [f"{s.target + '.' if s.target else ''}{s.name}="
+                                                  + ",".join(f"{x:g}" for x in s.value) for s in starts],
+                "iterations": iterations, "loss": loss_spec, "optimizer": "mi.ad.Adam",
+                "learning_rates": {k: LEARNING_RATES[k] * learning_rate for k in kinds},
+                "parameterisation": {"kd": "linear, projected >= 0", "ks": "linear, projected >= 0",
+                                     "exponent": f"log: n = exp(u), u clipped to [ln {N_MIN:g}, ln {N_MAX:g}]",
+                                     "intensity": "log scale of the mapped intensity"},
+                "energy_conserving": energy_conserving, "spp": loaded.spp, "fit_spp": fit_spp, "seed": seed,
+                "resolution": list(loaded.resolution), "unsupported": unsupported, "variant": mi.variant()}
+
+    # ---- The fitted frame, through the film, measured as `localshade compare` would ----
+    frame = render_with_parameters(loaded, model, kd_f, ks_f, n_f, scale_f if fit_light else None, seed=seed,
+                                   unsupported=unsupported, fitted={"materials": {k: v["fitted"] for k, v in mats.items()},
+                                                                    "lights": lights, "settings": settings})
+    fitted_cmp = compare_frames(reference, frame)
+    t_end = time.perf_counter()
+    return FitResult(materials=mats, lights=lights, mapped=mapped_cmp, fitted=fitted_cmp, loss=curve,
+                     best_iteration=best_it, settings=settings, departures=desc.departures, frame=frame,
+                     mapped_frame=mapped_frame, reference=reference,
+                     seconds={"reference": t_ref - t_start, "fit": t_fit - t_ref, "total": t_end - t_start})
+
+
+def render_with_parameters(loaded: LoadedScene, model: LocalModel, kd, ks, exponent, light_scale=None, *,
+                           seed: int = 0, unsupported: str = "error", fitted: dict | None = None) -> Frame:
+    """The local render of ``loaded`` with per-shape Kd, Ks (S×3) and n (S) replaced.
+
+    Everything else as :func:`localshade.local.render.render_local` (the same integrator, pass
+    schedule, layers and provenance), plus ``light_scale`` (L×3, per light source, multiplying
+    its intensity) and the provenance attribute ``fitted`` (JSON of ``fitted``).
+    """
+    import json
+
+    import mitsuba as mi
+    integ = make_local_integrator(model, unsupported=unsupported, label=loaded.label)
+    desc = integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
+    kd, ks = np.asarray(kd, np.float64).reshape(-1, 3), np.asarray(ks, np.float64).reshape(-1, 3)
+    integ.kd_table = mi.Color3f(*(kd[:, c].tolist() for c in range(3)))
+    integ.ks_table = mi.Color3f(*(ks[:, c].tolist() for c in range(3)))
+    integ.exponent_table = mi.Float(np.asarray(exponent, np.float64).reshape(-1).tolist())
+    if light_scale is not None:
+        sources = list(dict.fromkeys(light.source for light in desc.lights))
+        scale = np.asarray(light_scale, np.float64).reshape(-1, 3)
+        desc.lights = [replace(light, intensity=tuple(float(a * b) for a, b in
+                                                     zip(light.intensity, scale[sources.index(light.source)])))
+                       for light in desc.lights]
+    names = ["R", "G", "B", "A"] + integ.aov_names()
+    frame = render_frame(loaded, integ, seed=seed, channel_names=names, desc="fitted")
+    for layer, chans in (("emission", ("emission.R", "emission.G", "emission.B")), ("mask", ("mask.Y",))):
+        if all(not np.any(frame.channels[c]) for c in chans):   # as render_local: only when something shows
+            for c in chans:
+                del frame.channels[c]
+    frame.attributes.update(provenance(loaded, seed=seed, renderer="local_phong (fitted parameters)",
+                                       settings={"model": model.to_dict(), "per_light": False,
+                                                 "unsupported": unsupported}))
+    frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
+    frame.attributes["departures"] = desc.departures.to_json()
+    if fitted is not None:
+        frame.attributes["fitted"] = json.dumps(fitted, sort_keys=True, default=str)
+    return frame
