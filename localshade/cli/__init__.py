@@ -27,6 +27,7 @@ COMMANDS = {
     "info": "localshade.cli.info",
     "check": "localshade.cli.check",
     "study": "localshade.cli.study",
+    "fit": "localshade.cli.fit",
     "report": "localshade.cli.report",
 }
 

@@ -195,7 +195,7 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         A reference already rendered for ``loaded`` (same resolution, spp and seed); default:
         :func:`localshade.reference.direct.render_reference`.
     progress : callable, optional
-        ``progress(iteration, iterations, loss)`` after every iteration.
+        ``progress(i, iterations, loss)`` with the loss at iterate i = 0 … iterations.
 
     Raises
     ------
@@ -325,6 +325,8 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         curve.append(v)
         if best is None or v < best[0]:
             best, best_it = (v, snapshot()), it
+        if progress is not None:
+            progress(it, iterations, v)
         if it == iterations:
             break
         dr.backward(value)
@@ -343,8 +345,6 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
                 opt["ks"] = dr.maximum(ks, 0.0)
         if "log_exponent" in kinds:
             opt["log_exponent"] = dr.clip(opt["log_exponent"], math.log(N_MIN), math.log(N_MAX))
-        if progress is not None:
-            progress(it + 1, iterations, v)
     t_fit = time.perf_counter()
 
     # ---- The best parameters, as plain numbers ----
