@@ -157,6 +157,67 @@ def _material_record(mat, kd, ks, n) -> dict:
     return {"kd": [float(x) for x in kd], "ks": [float(x) for x in ks], "exponent": float(n)}
 
 
+# ---- the objective ---------------------------------------------------------------------------
+
+class Objective:
+    """The loss as a differentiable function of the per-shape tables.
+
+    ``objective(kd, ks, n, scale=None)`` renders ``loaded`` with the local integrator's 1-spp
+    ``render_channels`` path (``fit_spp`` renders of seeds ``seed + k·PASS_SEED_STRIDE``
+    averaged) with ``kd``, ``ks`` (``mi.Color3f``, one per shape), ``n`` (``mi.Float``) and, with
+    ``per_light``, per-light-source RGB scales ``scale`` (``mi.Color3f``), and returns the loss
+    against ``reference`` over the pixels ``included`` (H×W bool) as a one-element Dr.Jit float
+    whose gradient flows back to all four.
+    """
+
+    def __init__(self, loaded: LoadedScene, model: LocalModel, reference: Frame, included, *,
+                 metric: str = "relmse", eps: float | None = None, fit_spp: int = 1, seed: int = 0,
+                 unsupported: str = "error", per_light: bool = False):
+        import mitsuba as mi
+        spec = losses.check_loss(metric, eps)
+        self.metric, self.eps = spec["name"], spec.get("eps")
+        self.loaded, self.fit_spp, self.seed, self.per_light = loaded, fit_spp, seed, per_light
+        self.integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)
+        self.desc = self.integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
+        self.count = int(np.count_nonzero(included))
+        if self.count == 0:
+            raise InputError(loaded.label, "no pixel to fit: the comparison mask excludes every pixel")
+        self.w = mi.Float(np.asarray(included, np.float32).reshape(-1))
+        self.target = [mi.Float(np.asarray(reference.channels[c], np.float32).reshape(-1)) for c in "RGB"]
+
+    def render(self, scale=None) -> list:
+        """The beauty R, G, B (``mi.Float`` each, row-major) with the integrator's current tables."""
+        import drjit as dr
+        import mitsuba as mi
+        integ, loaded = self.integ, self.loaded
+        aov = integ.aov_names()
+        acc = None
+        for k in range(self.fit_spp):
+            ch = integ.render_channels(loaded.scene, loaded.sensor, seed=self.seed + k * PASS_SEED_STRIDE, spp=1)
+            if ch is None:
+                raise UnsupportedError(loaded.label, "fit needs the integrator's 1-spp film-bypass path "
+                                                     f"(LLVM variant, box filter, RGB(A) HDR film); variant {mi.variant()}")
+            at = {name: ch[len(ch) - len(aov) + i] for i, name in enumerate(aov)}
+            if scale is None:
+                rgb = ch[:3]
+            else:   # the model is linear in each light's intensity
+                rgb = []
+                for c, cn in enumerate("RGB"):
+                    v = at[f"ambient.{cn}"] + at[f"emission.{cn}"]
+                    for j, layer in enumerate(integ.light_layers()):
+                        v = v + dr.gather(mi.Color3f, scale, j)[c] * at[f"{layer}.{cn}"]
+                    rgb.append(v)
+            acc = rgb if acc is None else [a + b for a, b in zip(acc, rgb)]
+        return acc if self.fit_spp == 1 else [a / self.fit_spp for a in acc]
+
+    def __call__(self, kd, ks, n, scale=None):
+        import drjit as dr
+        if (scale is not None) != self.per_light:
+            raise ValueError("Objective: pass a light scale exactly when built with per_light=True")
+        self.integ.kd_table, self.integ.ks_table, self.integ.exponent_table = kd, ks, n
+        return losses.loss(dr, self.metric, self.target, self.render(scale), self.w, self.count, self.eps)
+
+
 # ---- the fit --------------------------------------------------------------------------------
 
 def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PARAMS, materials=None, start=None,
@@ -241,8 +302,10 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
 
     # ---- The integrator whose tables are replaced by differentiable arrays ----
     fit_light = "intensity" in params
-    integ = make_local_integrator(model, per_light=fit_light, unsupported=unsupported, label=loaded.label)
-    desc = integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
+    objective = Objective(loaded, model, reference, mapped_cmp.included, metric=loss_spec["name"],
+                          eps=loss_spec.get("eps"), fit_spp=fit_spp, seed=seed, unsupported=unsupported,
+                          per_light=fit_light)
+    desc = objective.desc
     ids, free, notes = _free_entries(desc, params, materials, loaded.label)
     sources = list(dict.fromkeys(light.source for light in desc.lights))
     if fit_light and not sources:
@@ -277,13 +340,6 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         kinds.append("log_intensity")
     opt.set_learning_rate({k: LEARNING_RATES[k] * learning_rate for k in kinds})
 
-    # ---- Target, mask and the channel layout of render_channels ----
-    included = mapped_cmp.included
-    count = int(included.sum())
-    w = mi.Float(included.reshape(-1).astype(np.float32))
-    target = [mi.Float(np.asarray(reference.channels[c], np.float32).reshape(-1)) for c in "RGB"]
-    aov = integ.aov_names()
-
     def tables():
         kd = dr.select(free_kd, opt["kd"], kd_fixed) if "kd" in kinds else kd_fixed
         ks = dr.select(free_ks, opt["ks"], ks_fixed) if "ks" in kinds else ks_fixed
@@ -291,34 +347,13 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         scale = dr.exp(opt["log_intensity"]) if fit_light else None
         return kd, ks, n, scale
 
-    def render(scale):
-        acc = None
-        for k in range(fit_spp):
-            ch = integ.render_channels(loaded.scene, loaded.sensor, seed=seed + k * PASS_SEED_STRIDE, spp=1)
-            if ch is None:
-                raise UnsupportedError(loaded.label, "fit needs the integrator's 1-spp film-bypass path "
-                                                     f"(LLVM variant, box filter, RGB(A) HDR film); variant {mi.variant()}")
-            at = {name: ch[len(ch) - len(aov) + i] for i, name in enumerate(aov)}
-            if scale is None:
-                rgb = ch[:3]
-            else:
-                rgb = []
-                for c, cn in enumerate("RGB"):
-                    v = at[f"ambient.{cn}"] + at[f"emission.{cn}"]
-                    for j, layer in enumerate(integ.light_layers()):
-                        v = v + dr.gather(mi.Color3f, scale, j)[c] * at[f"{layer}.{cn}"]
-                    rgb.append(v)
-            acc = rgb if acc is None else [a + b for a, b in zip(acc, rgb)]
-        return acc if fit_spp == 1 else [a / fit_spp for a in acc]
-
     def snapshot():
         return {k: np.array(opt[k], np.float64) for k in kinds}
 
     curve, best, best_it, influences = [], None, 0, {}
     for it in range(iterations + 1):
         kd, ks, n, scale = tables()
-        integ.kd_table, integ.ks_table, integ.exponent_table = kd, ks, n
-        value = losses.loss(dr, loss_spec["name"], target, render(scale), w, count, loss_spec.get("eps"))
+        value = objective(kd, ks, n, scale)
         v = float(value[0])
         if not math.isfinite(v):
             raise InputError(loaded.label, f"the loss became {v} at iteration {it}; lower --learning-rate")
