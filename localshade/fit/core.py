@@ -170,15 +170,25 @@ class Objective:
     whose gradient flows back to all four.
     """
 
-    def __init__(self, loaded: LoadedScene, model: LocalModel, reference: Frame, included, *,
+    def __init__(self, loaded: LoadedScene, model: LocalModel, reference: Frame | None = None, included=None, *,
                  metric: str = "relmse", eps: float | None = None, fit_spp: int = 1, seed: int = 0,
                  unsupported: str = "error", per_light: bool = False):
-        import mitsuba as mi
         spec = losses.check_loss(metric, eps)
         self.metric, self.eps = spec["name"], spec.get("eps")
         self.loaded, self.fit_spp, self.seed, self.per_light = loaded, fit_spp, seed, per_light
         self.integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)
         self.desc = self.integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
+        self.target = None
+        if reference is not None:
+            self.set_target(reference, included)
+
+    def set_target(self, reference: Frame, included) -> None:
+        """The reference frame and the measured pixels (H×W bool; ``None``: all)."""
+        import mitsuba as mi
+        if included is None:
+            w, h = reference.size
+            included = np.ones((h, w), bool)
+        loaded = self.loaded
         self.count = int(np.count_nonzero(included))
         if self.count == 0:
             raise InputError(loaded.label, "no pixel to fit: the comparison mask excludes every pixel")
@@ -212,6 +222,8 @@ class Objective:
 
     def __call__(self, kd, ks, n, scale=None):
         import drjit as dr
+        if self.target is None:
+            raise ValueError("Objective: no target; call set_target(reference, included) first")
         if (scale is not None) != self.per_light:
             raise ValueError("Objective: pass a light scale exactly when built with per_light=True")
         self.integ.kd_table, self.integ.ks_table, self.integ.exponent_table = kd, ks, n
@@ -284,27 +296,17 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
     if materials is not None and isinstance(materials, str):
         materials = [m.strip() for m in materials.split(",") if m.strip()]
 
-    # ---- Reference, once (untessellated: the reference sees the scene's own shapes) ----
+    # ---- The integrator whose tables become differentiable arrays; what is free ----
     if loaded is None:
         if scene is None:
             raise InputError("fit", "no scene given")
         loaded = load_scene(scene, resolution=resolution, spp=spp, params=scene_params)
-    if reference is None:
-        from localshade.reference.direct import render_reference
-        reference = render_reference(None, loaded=loaded, seed=seed)
-    t_ref = time.perf_counter()
+    local_loaded = loaded
     if model.tessellate and loaded.tessellated != model.tessellate:
-        loaded = tessellated(loaded, model.tessellate)
-
-    # ---- The mapped parameters, measured as `localshade compare` would ----
-    mapped_frame = render_local(None, model, loaded=loaded, seed=seed, unsupported=unsupported)
-    mapped_cmp = compare_frames(reference, mapped_frame)
-
-    # ---- The integrator whose tables are replaced by differentiable arrays ----
+        local_loaded = tessellated(loaded, model.tessellate)   # the reference sees the scene's own shapes
     fit_light = "intensity" in params
-    objective = Objective(loaded, model, reference, mapped_cmp.included, metric=loss_spec["name"],
-                          eps=loss_spec.get("eps"), fit_spp=fit_spp, seed=seed, unsupported=unsupported,
-                          per_light=fit_light)
+    objective = Objective(local_loaded, model, metric=loss_spec["name"], eps=loss_spec.get("eps"),
+                          fit_spp=fit_spp, seed=seed, unsupported=unsupported, per_light=fit_light)
     desc = objective.desc
     ids, free, notes = _free_entries(desc, params, materials, loaded.label)
     sources = list(dict.fromkeys(light.source for light in desc.lights))
@@ -314,7 +316,17 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         why = "no shape has a supported BSDF" if not any(m.supported for m in desc.materials) else \
             "no (material, parameter) pair is free (textured Kd, --materials, --params)"
         raise InputError(loaded.label, f"nothing to fit: {why}")
-    (kd0, ks0, n0), (kd_s, ks_s, n_s, scale_s) = _start(desc, ids, sources, free, starts)
+    starting = _start(desc, ids, sources, free, starts)
+
+    # ---- Reference, once; the mapped parameters measured as `localshade compare` would ----
+    if reference is None:
+        from localshade.reference.direct import render_reference
+        reference = render_reference(None, loaded=loaded, seed=seed)
+    t_ref = time.perf_counter()
+    mapped_frame = render_local(None, model, loaded=local_loaded, seed=seed, unsupported=unsupported)
+    mapped_cmp = compare_frames(reference, mapped_frame)
+    objective.set_target(reference, mapped_cmp.included)
+    (kd0, ks0, n0), (kd_s, ks_s, n_s, scale_s) = starting
     free_kd, free_ks, free_n = mi.Bool(free["kd"]), mi.Bool(free["ks"]), mi.Bool(free["exponent"])
     c3 = lambda a: mi.Color3f(*(a[:, c].tolist() for c in range(3)))  # noqa: E731
     kd_fixed, ks_fixed, n_fixed = c3(kd0), c3(ks0), mi.Float(n0.tolist())
