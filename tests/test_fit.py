@@ -264,3 +264,32 @@ def test_fit_cell_reports_mapped_and_fitted_side_by_side(mi):
     assert out["comparison"]["metrics"]["relmse"] == r["mapped"]
     assert out["fitted_comparison"]["metrics"]["relmse"] == r["fitted"]
     assert math.isfinite(out["fit"]["materials"]["ball"]["fitted"]["exponent"])
+
+
+def test_materials_are_fitted_separately_and_an_unseen_one_is_flagged(mi):
+    """Two visible balls with different true exponents, one ball behind the camera: each
+    visible one recovers its own n; the unseen one keeps its mapped values and is flagged."""
+    from localshade.fit import fit_scene
+    T = mi.ScalarTransform4f
+    scene = {"type": "scene", "sensor": persp_sensor(mi, 32, fov=45),
+             "left": {"type": "sphere", "to_world": T().translate([-1.1, 0, 0]), "bsdf": phong(n=20)},
+             "right": {"type": "sphere", "to_world": T().translate([1.1, 0, 0]), "bsdf": phong(n=120)},
+             "hidden": {"type": "sphere", "to_world": T().translate([0, 0, 9]), "bsdf": phong(n=50)},
+             "bulb": {"type": "point", "position": [0, 2, 4], "intensity": {"type": "rgb", "value": 40.0}}}
+    res = fit_scene(scene, shadows_model(), params="exponent", materials=["left", "right", "hidden"],
+                    start=["exponent=60"], iterations=150)
+    got = {k: v["fitted"]["exponent"] for k, v in res.materials.items()}
+    print("fitted exponents", got, "influences", {k: v["influences_loss"] for k, v in res.materials.items()})
+    assert got["left"] == pytest.approx(20, rel=0.03) and got["right"] == pytest.approx(120, rel=0.03)
+    assert res.materials["hidden"]["influences_loss"] is False and res.materials["left"]["influences_loss"] is True
+    assert got["hidden"] == pytest.approx(60)   # started at 60, never moved
+
+
+def test_progress_one_line_per_ten_percent_when_not_a_tty(capsys):
+    from localshade.cli.fit import _Progress
+    p = _Progress(tty=False)
+    for i in range(0, 51):
+        p(i, 50, 1.0 / (i + 1))
+    lines = capsys.readouterr().err.strip().splitlines()
+    print(lines)
+    assert len(lines) == 10 and lines[0].startswith("fit: 10% (iteration 5/50)") and "100%" in lines[-1]

@@ -411,7 +411,7 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
         mats[sid] = {"bsdf": mat.bsdf, "mapping": mat.mapping, "fitted_params": fitted,
                      "mapped": _material_record(mat, kd0[i], ks0[i], n0[i]),
                      "fitted": _material_record(mat, kd_f[i], ks_f[i], n_f[i]),
-                     "influences_loss": bool(seen) if fitted else None,
+                     "influences_loss": bool(seen) if fitted and influences else None,
                      "notes": notes.get(sid, [])}
     lights = {}
     if fit_light:
