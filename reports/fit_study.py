@@ -164,7 +164,7 @@ def section(rows) -> str:
         share = r["relmse_fitted"] / r["relmse_mapped"] if r["relmse_mapped"] > 0 else float("nan")
         out.append(f"| {r['bsdf']} | {r['alpha']:g} | {r['n_mapped']:.1f} | {r['n_only']:.1f} | {r['n_fitted']:.1f} "
                    f"| {_rgb(r['ks_mapped'])} | {_rgb(r['ks_fitted'])} | {kd} | {r['relmse_mapped']:.3g} "
-                   f"| {r['relmse_n_only']:.3g} | {r['relmse_fitted']:.3g} | {100 * share:.0f} % "
+                   f"| {r['relmse_n_only']:.3g} | {r['relmse_fitted']:.3g} | {100 * share:.1f} % "
                    f"| {r['n_blinn']:.1f} | {r['relmse_blinn_mapped']:.3g} → {r['relmse_blinn_n']:.3g} |")
     out += ["", "*Model share*: relMSE all / relMSE mapped — the part of the mapped error that is the Phong",
             "model's; the rest is the mapping's, which a better mapping could remove. *Blinn*: the same",
@@ -172,7 +172,7 @@ def section(rows) -> str:
     out += _observations(rows)
     out += ["", f"![exponent and relMSE, mapped vs fitted]({FIGURE})", "",
             f"Machine: {platform.processor() or platform.machine()}, Mitsuba {mi.__version__}, {mi.variant()}; "
-            f"{sum(r['seconds'] for r in rows):.0f} s for {len(rows)} scenes × 3 fits.", END, ""]
+            f"{sum(r['seconds'] for r in rows):.0f} s for {len(rows)} scenes × 3 fits (2 cores shared with other jobs).", END, ""]
     return "\n".join(out)
 
 
@@ -187,14 +187,15 @@ def _observations(rows) -> list[str]:
         blinn = [r["n_blinn"] / r["n_mapped"] for r in rs]
         lines.append(f"* `{kind}`: fitted n / mapped n from {min(ratios):.2f} to {max(ratios):.2f} over α "
                      f"{min(ALPHAS):g}–{max(ALPHAS):g}; fitting n alone leaves {100 * min(n_only):.0f}–{100 * max(n_only):.0f} % "
-                     f"of the mapped relMSE, fitting all parameters {100 * min(shares):.0f}–{100 * max(shares):.0f} %; "
+                     f"of the mapped relMSE, fitting all parameters {100 * min(shares):.1f}–{100 * max(shares):.1f} %; "
                      f"with the Blinn lobe the fitted n / mapped n is {min(blinn):.2f}–{max(blinn):.2f}.")
     rc = [r for r in rows if r["bsdf"] == "roughconductor"]
     rp = [r for r in rows if r["bsdf"] == "roughplastic"]
     q = [r["n_only"] / ((r["n_mapped"]) / 4) for r in rows if r["alpha"] <= 0.2]
     lines += ["",
               "Reading: n = 2/α² − 2 is the Beckmann ↔ *Blinn* relation (Walter et al. 2007, eq. 33); the default",
-              "lobe is Phong's (R·V)ⁿ, about 4× narrower at equal n, and for α ≤ 0.2 the fitted (R·V) exponents",
+              "lobe is Phong's (R·V)ⁿ, which matches a Blinn lobe of exponent ≈ 4n (the angle between R and V is",
+              "about twice the angle between N and H), and for α ≤ 0.2 the fitted (R·V) exponents",
               f"sit at {min(q):.2f}–{max(q):.2f} × (2/α² − 2)/4 (the dotted line; at larger α the lobes differ in shape,",
               "not only in width). For `roughconductor` that exponent is nearly all of the mapped error: the mapped",
               f"relMSE {min(r['relmse_mapped'] for r in rc):.3g}–{max(r['relmse_mapped'] for r in rc):.3g} falls to "
