@@ -75,6 +75,15 @@ class MeshData:
     face_normals: Any   # mi.Normal3f, unit, geometric (right-handed winding)
     vertex_count: int = 0
     face_count: int = 0
+    #: shape groups (``shapegroup`` + ``instance``): the meshes inside a group are stored once,
+    #: in the group's space, and placed per hit by the instance's ``to_world``.
+    #: ``instance_lookup`` maps the Mitsuba registry id of ``si.instance`` to a slot (0: not
+    #: instanced); ``instance_rows``/``instance_normal_rows`` hold, per slot, the three rows of
+    #: the 3×4 affine matrix and of the normal matrix :math:`M^{-T}` (``mi.Vector4f`` each; slot
+    #: 0 is the identity).  ``None`` where the scene has no instances.
+    instance_lookup: Any = None
+    instance_rows: Any = None
+    instance_normal_rows: Any = None
 
 
 @dataclass
@@ -86,6 +95,8 @@ class ShapeInfo:
     face_count: int
     vertex_count: int
     emitter: str | None = None
+    #: inside a shape group (its mesh is in the group's space; see :class:`MeshData`)
+    instanced: bool = False
 
 
 @dataclass

@@ -55,8 +55,22 @@ class MeshHit:
     bary: list         # three mi.Float, perspective-correct (world space)
 
 
+def _rows_apply(rows, v, w: float):
+    """``M·(v, w)`` for the 3×4 matrix given as three ``mi.Vector4f`` rows."""
+    return [r.x * v.x + r.y * v.y + r.z * v.z + (r.w * w if w else 0.0) for r in rows]
+
+
 def mesh_hit(desc: LocalScene, shape_index, si, active) -> MeshHit:
-    """Gather the hit triangle from the local mesh data (global face = offset + prim index)."""
+    """Gather the hit triangle from the local mesh data (global face = offset + prim index).
+
+    A triangle inside a shape group is stored in the group's space: its vertices go through the
+    hit instance's ``to_world`` and its normals through the normal matrix :math:`M^{-T}`
+    (renormalised), which is how Mitsuba's ``instance`` maps its shapes.
+
+    Barycentrics of ``si.p`` in the world-space triangle (Cramer's rule on the normal equations
+    of :math:`v = b_1 e_1 + b_2 e_2`): :math:`b_1 = (d_{11} d_{20} - d_{01} d_{21})/D`,
+    :math:`b_2 = (d_{00} d_{21} - d_{01} d_{20})/D`, :math:`D = d_{00} d_{11} - d_{01}^2`.
+    """
     mesh = desc.mesh
     offsets = mi.UInt32([s.face_offset for s in desc.shapes])
     face = dr.gather(mi.UInt32, offsets, shape_index, active) + si.prim_index
@@ -64,6 +78,13 @@ def mesh_hit(desc: LocalScene, shape_index, si, active) -> MeshHit:
     p = [dr.gather(mi.Point3f, mesh.positions, idx[c], active) for c in range(3)]
     n = [dr.gather(mi.Normal3f, mesh.vertex_normals, idx[c], active) for c in range(3)]
     fn = dr.gather(mi.Normal3f, mesh.face_normals, face, active)
+    if mesh.instance_lookup is not None:
+        slot = dr.gather(mi.UInt32, mesh.instance_lookup, dr.reinterpret_array(mi.UInt32, si.instance), active)
+        rows = [dr.gather(mi.Vector4f, r, slot, active) for r in mesh.instance_rows]
+        nrows = [dr.gather(mi.Vector4f, r, slot, active) for r in mesh.instance_normal_rows]
+        p = [mi.Point3f(*_rows_apply(rows, q, 1.0)) for q in p]
+        n = [dr.normalize(mi.Normal3f(*_rows_apply(nrows, q, 0.0))) for q in n]
+        fn = dr.normalize(mi.Normal3f(*_rows_apply(nrows, fn, 0.0)))
     e1, e2, v = p[1] - p[0], p[2] - p[0], si.p - p[0]
     d00, d01, d11 = dr.dot(e1, e1), dr.dot(e1, e2), dr.dot(e2, e2)
     d20, d21 = dr.dot(v, e1), dr.dot(v, e2)

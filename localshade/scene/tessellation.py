@@ -44,7 +44,10 @@ def tessellate_spheres(scene, sensor, segments: int, *, label: str):
     shapes = list(scene.shapes())
     if not any(s.class_name() == "Sphere" and s.emitter() is None for s in shapes):
         return None
-    others = [s for s in shapes if not s.is_mesh() and s.class_name() != "Sphere" and s.emitter() is None]
+    # instances pass through unchanged (their group's shapes are not tessellated: the local
+    # import refuses an analytic shape inside a group under flat/Gouraud shading)
+    others = [s for s in shapes if not s.is_mesh() and s.class_name() not in ("Sphere", "Instance")
+              and s.emitter() is None]
     if others:
         raise InputError(label, f"shape '{others[0].id()}' is an analytic {others[0].class_name()}; "
                                 "only spheres can be tessellated (use a mesh)")

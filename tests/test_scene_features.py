@@ -1,0 +1,118 @@
+"""Scene features the local model once got wrong in silence (issue #10): each is reproduced
+exactly (checked against Mitsuba's ``direct`` or an independent path), recorded as a named
+departure, or refused."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import persp_sensor
+
+ROOT = Path(__file__).resolve().parents[1]
+PROBES = ROOT / "mitsuba_scenes" / "probes"
+EXACT = 1e-6
+
+
+def physical_shadows(**sets):
+    from localshade.local.config import apply_overrides, preset
+    return apply_overrides(preset("physical"), ["shadows=true", *[f"{k}={v}" for k, v in sets.items()]])
+
+
+def relmse_vs_reference(scene, model=None, **load):
+    """relMSE of the local render (physical + shadows) against Mitsuba's direct, same sensor."""
+    from localshade.measure import metrics
+    from localshade.measure.compare import build_mask
+    from localshade.local.render import render_local
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
+    loaded = load_scene(scene, **load)
+    ref = render_reference(None, loaded=loaded)
+    loc = render_local(None, model or physical_shadows(), loaded=loaded)
+    mask = build_mask(ref, loc)[0]
+    assert mask.sum() > 0 and ref.rgb[mask].max() > 0, "a comparison with nothing in it"
+    return float(metrics.compute("relmse", ref.rgb, loc.rgb, mask=mask)), ref, loc
+
+
+def departures_of(scene, model=None, **kw):
+    from localshade.local.scene_import import import_scene
+    from localshade.scene.loading import load_scene
+    return import_scene(load_scene(scene, **kw), model or physical_shadows()).departures
+
+
+def diffuse(rgb):
+    return {"type": "diffuse", "reflectance": {"type": "rgb", "value": list(rgb)}}
+
+
+# ---- 1. shape groups and instances ---------------------------------------------------------
+
+def test_instanced_group_is_exact(mi):
+    """Before: the instance's default BSDF (Kd 0.5) everywhere, relMSE 0.16 on this probe."""
+    err, ref, _ = relmse_vs_reference(PROBES / "instanced_group.xml", spp=1)
+    print(f"instanced_group: relMSE physical+shadows = {err:.3e} (limit {EXACT:g})")
+    assert err <= EXACT
+    entries = {e.object: e for e in departures_of(PROBES / "instanced_group.xml").entries}
+    for name in ("instance 'first'", "instance 'second'", "instance 'third'", "shape 'glossy_ball'",
+                 "shape 'matte_ball'"):
+        assert entries[name].status == "exact", entries[name]
+
+
+def test_mitsuba_instancing_scene_is_exact(mi, shared_scenes):
+    path = shared_scenes / "mitsuba_data_tests/tests/scenes/instancing/test_instancing_path.xml"
+    err, _, _ = relmse_vs_reference(path, spp=1, resolution=(32, 32))
+    print(f"test_instancing_path: relMSE = {err:.3e}")
+    assert err <= EXACT
+
+
+def _group_scene(mi, shape, instanced: bool, to_world):
+    scene = {"type": "scene", "sensor": persp_sensor(mi, 32, origin=(0, -5, 2)),
+             "lamp": {"type": "point", "position": [1, -3, 3], "intensity": {"type": "rgb", "value": 30}}}
+    if instanced:
+        scene["grp"] = {"type": "shapegroup", "ball": shape}
+        scene["inst"] = {"type": "instance", "shapegroup": {"type": "ref", "id": "grp"}, "to_world": to_world}
+    else:
+        scene["ball"] = dict(shape, to_world=to_world @ shape.get("to_world", mi.ScalarTransform4f()))
+    return scene
+
+
+@pytest.mark.parametrize("shading,normals", [("gouraud", "mesh"), ("flat", "mesh"), ("gouraud", "area"),
+                                             ("phong", "uniform")])
+def test_instanced_mesh_interpolation_equals_placed_mesh(mi, shading, normals):
+    """Flat/Gouraud/recomputed normals on an instanced mesh == the same mesh placed directly."""
+    from localshade.local.render import render_local
+    T = mi.ScalarTransform4f
+    shape = {"type": "ply", "filename": str(ROOT / "mitsuba_scenes/meshes/uvsphere_16.ply"),
+             "bsdf": {"type": "phong", "diffuse_reflectance": {"type": "rgb", "value": [0.5, 0.3, 0.2]},
+                      "specular_reflectance": {"type": "rgb", "value": [0.3, 0.3, 0.3]}, "exponent": 20.0}}
+    to_world = T().translate([0.3, 0.2, 0.1]) @ T().rotate([0, 0, 1], 35) @ T().rotate([1, 0, 0], 20) @ T().scale(0.9)
+    model = physical_shadows(shading=shading, vertex_normals=normals)
+    a = render_local(_group_scene(mi, shape, True, to_world), model)
+    b = render_local(_group_scene(mi, shape, False, to_world), model)
+    diff = float(np.abs(a.rgb - b.rgb).max())
+    print(f"{shading}/{normals}: max |instanced − placed| = {diff:.2e} (peak {b.rgb.max():.3f})")
+    assert b.rgb.max() > 0.05
+    assert diff <= 1e-4 * float(b.rgb.max())
+
+
+def test_group_with_dielectric_is_refused_or_masked(mi):
+    from localshade.errors import UnsupportedError
+    from localshade.local.render import render_local
+    T = mi.ScalarTransform4f
+    scene = _group_scene(mi, {"type": "sphere", "bsdf": {"type": "dielectric"}}, True, T().scale(0.8))
+    with pytest.raises(UnsupportedError, match="dielectric"):
+        render_local(scene, physical_shadows())
+    f = render_local(scene, physical_shadows(), unsupported="mask")
+    print(f"masked pixels: {int(f.channels['mask.Y'].sum())}")
+    assert f.channels["mask.Y"].sum() > 10
+
+
+def test_analytic_shape_in_group_under_gouraud_is_refused_in_one_line(mi):
+    from localshade.errors import InputError
+    from localshade.local.render import render_local
+    T = mi.ScalarTransform4f
+    scene = _group_scene(mi, {"type": "sphere", "bsdf": diffuse((0.5, 0.5, 0.5))}, True, T().scale(0.8))
+    with pytest.raises(InputError, match="shape group"):
+        render_local(scene, physical_shadows(shading="gouraud"))
+    with pytest.raises(InputError, match="shape group"):
+        render_local(scene, physical_shadows(shading="gouraud", tessellate=16))
