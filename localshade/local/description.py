@@ -38,6 +38,12 @@ class Light:
     source: str = ""
     attenuation: tuple[float, float, float] | None = None
     flaps: tuple[tuple[float, float, float, float], ...] = ()
+    #: projector spot: the spot's ``texture`` (an ``mi.Texture``) multiplies the intensity at
+    #: :math:`(u, v) = (½ + ½\,x/(z\tan δ),\; ½ + ½\,y/(z\tan δ))`, ``(x, y, z)`` the direction
+    #: light → point in the spot's local frame (Mitsuba's ``spot``, δ the cutoff angle)
+    texture: Any = field(default=None, compare=False)
+    #: rows of the inverse of the spot's ``to_world`` linear part (world → local directions)
+    to_local: tuple[tuple[float, float, float], ...] | None = None
 
 
 @dataclass(frozen=True)

@@ -143,6 +143,8 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         self._ok = mi.Bool([m.supported for m in mats])
         self._is_mesh = mi.Bool([s.is_mesh for s in d.shapes])
         self._textured = [(i, m.kd_texture) for i, m in enumerate(mats) if m.kd_texture is not None]
+        self._ks_textured = [(i, m.ks_texture) for i, m in enumerate(mats) if m.ks_texture is not None]
+        self._n_textured = [(i, m.exponent_texture) for i, m in enumerate(mats) if m.exponent_texture is not None]
         self._sources = list(dict.fromkeys(l.source for l in d.lights))
 
     def light_layers(self) -> list[str]:
@@ -263,7 +265,13 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
             m = hit & (shape == i)
             kd = dr.select(m, bsdf.eval_diffuse_reflectance(si, m), kd)
         ks = dr.gather(mi.Color3f, self.ks_table, shape, hit)
+        for i, tex in self._ks_textured:
+            m = hit & (shape == i)
+            ks = dr.select(m, mi.Color3f(tex.eval(si, m)), ks)
         n_exp = dr.gather(mi.Float, self.exponent_table, shape, hit)
+        for i, tex in self._n_textured:
+            m = hit & (shape == i)
+            n_exp = dr.select(m, mi.Float(tex.eval_1(si, m)), n_exp)
         two_sided = dr.gather(mi.Bool, self._two, shape, hit)
         supported = dr.gather(mi.Bool, self._ok, shape, hit)
         is_mesh = dr.gather(mi.Bool, self._is_mesh, shape, hit)

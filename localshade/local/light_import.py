@@ -60,6 +60,7 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel, departures: Depart
             I = rgb(params, "intensity.value")
             _check_light_value(label, eid, "intensity", I)
             lights.append(Light(id=eid, kind="point", intensity=I, position=vec3(params["position"]), **common))
+            departures.exact(f"emitter '{eid}'", "point light, I (W/sr), 1/d²")
         elif cls == "SpotLight":
             I = rgb(params, "intensity.value")
             _check_light_value(label, eid, "intensity", I)
@@ -69,32 +70,49 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel, departures: Depart
             if not (math.isfinite(cutoff) and math.isfinite(beam) and 0 < cutoff <= 180 and 0 <= beam):
                 raise InputError(label, f"emitter '{eid}': cone angles must be finite with 0 < cutoff_angle <= 180, "
                                         f"got cutoff_angle={cutoff}, beam_width={beam}")
+            texture = _spot_texture(mi, em)
+            to_local = tuple(tuple(float(x) for x in row) for row in np.linalg.inv(m[:3, :3]))
             lights.append(Light(id=eid, kind="spot", intensity=I, position=xform_point(m, (0, 0, 0)),
                                 direction=xform_dir(m, (0, 0, 1)), cutoff_deg=cutoff,
-                                beam_width_deg=min(beam, cutoff), **common))
+                                beam_width_deg=min(beam, cutoff), texture=texture,
+                                to_local=to_local if texture is not None else None, **common))
+            if texture is not None:
+                departures.exact(f"emitter '{eid}'", "projector spot: the spot's texture evaluated per point "
+                                                     "(uv from the local direction, as Mitsuba's spot)")
+            else:
+                departures.exact(f"emitter '{eid}'", "spot light, Mitsuba's linear falloff")
         elif cls == "DirectionalEmitter":
             E = rgb(params, "irradiance.value")
             _check_light_value(label, eid, "irradiance", E)
             m = matrix(params["to_world"])
             lights.append(Light(id=eid, kind="directional", intensity=E, direction=xform_dir(m, (0, 0, 1)), **common))
+            departures.exact(f"emitter '{eid}'", "directional light, irradiance E (W/m²)")
         elif cls == "AreaLight":
             L = rgb(params, "radiance.value")
             shape = em.get_shape()
             if L is None:
                 L = _mean_texture_radiance(params)
                 notes.append(f"area emitter '{eid}': textured radiance replaced by its mean {L}")
+                departures.approximate(f"emitter '{eid}'", f"textured radiance replaced by its mean {L}",
+                                       "a point stand-in has one intensity")
             _check_light_value(label, eid, "radiance", L)
-            lights += _area_points(mi, shape, L, eid, k, common)
+            points, formula = _area_points(mi, shape, L, eid, k, common)
+            lights += points
+            departures.approximate(f"emitter '{eid}'", f"area light replaced by {k}×{k} points: {formula}",
+                                   "the local model has point lights only")
         elif cls == "ConstantBackgroundEmitter":
             L = rgb(params, "radiance.value")
             _check_light_value(label, eid, "radiance", L)
             ambient += math.pi * np.array(L)
             sources.append(f"constant '{eid}': Ia = π·L = {tuple(round(math.pi * x, 6) for x in L)}")
+            departures.exact(f"emitter '{eid}'", "constant environment: ambient Ia = π·L")
         elif cls == "EnvironmentMapEmitter":
             L = _envmap_mean(params)
             _check_light_value(label, eid, "radiance", L)
             ambient += math.pi * np.array(L)
             sources.append(f"envmap '{eid}': Ia = π·mean(L) = {tuple(round(math.pi * x, 6) for x in L)}")
+            departures.approximate(f"emitter '{eid}'", "mean radiance as ambient: Ia = π·(solid-angle mean of L)",
+                                   "the map's directional variation is dropped")
         else:
             raise UnsupportedError(label, f"emitter '{eid}' of type '{cls}' has no local-model equivalent "
                                           "(supported: point, spot, directional, area, constant, envmap)")
@@ -104,6 +122,19 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel, departures: Depart
             raise InputError(label, f"model setting names light '{key}', which is not in the scene "
                                     f"(lights: {', '.join(sorted(set(l.source for l in lights))) or 'none'})")
     return lights, tuple(float(x) for x in ambient), "; ".join(sources), notes
+
+
+def _spot_texture(mi, emitter):
+    """The spot's ``texture`` object where it is spatially varying (a projector), else None.
+
+    Mitsuba multiplies by the texture only when it varies over (u, v); the default is a uniform
+    spectrum of 1.  The object is reached through the traversal (the emitter has no accessor).
+    """
+    for key, value in mi.traverse(emitter).properties.items():
+        node = value[2]
+        if key.startswith("texture.") and isinstance(node, mi.Texture) and node.is_spatially_varying():
+            return node
+    return None
 
 
 def _area_points(mi, shape, L, eid, k, common):
@@ -123,7 +154,7 @@ def _area_points(mi, shape, L, eid, k, common):
         lid = eid if k == 1 else f"{eid}#{q}"
         out.append(Light(id=lid, kind="point", intensity=I, position=tuple(float(x) for x in pos[q]),
                          normal=tuple(float(x) for x in nrm[q]), **common))
-    return out
+    return out, "I(θ) = L·A/k²·cosθ"
 
 
 def _envmap_mean(params):

@@ -84,6 +84,23 @@ def spot_falloff(cos_theta, light: Light, model: LocalModel):
     return dr.select(inside, f, 0.0)
 
 
+def projection(light: Light, from_light, position, active) -> mi.Color3f:
+    """The projector spot's texture in the direction ``from_light`` (light → point, world).
+
+    As Mitsuba's ``spot``: the direction is taken to the spot's local frame (inverse of
+    ``to_world``), :math:`u = ½ + ½\\,x/(z\\tan δ)`, :math:`v = ½ + ½\\,y/(z\\tan δ)`, and the
+    texture is evaluated there, only where the falloff is non-zero (elsewhere 0).
+    """
+    rows = [dr.opaque(mi.Vector3f, r) for r in light.to_local]
+    x, y, z = (dr.dot(r, from_light) for r in rows)
+    uv_factor = _opaque(math.tan(math.radians(light.cutoff_deg)))
+    si = dr.zeros(mi.SurfaceInteraction3f)
+    si.p = position
+    si.uv = mi.Point2f(0.5 + 0.5 * x / (z * uv_factor), 0.5 + 0.5 * y / (z * uv_factor))
+    active = mi.Bool(active[0] | active[1] | active[2])
+    return dr.select(active, mi.Color3f(light.texture.eval(si, active)), 0.0)
+
+
 def flap_mask(p, planes) -> mi.Bool:
     """True where ``p`` is on the non-negative side of every homogeneous plane."""
     m = mi.Bool(True)
@@ -110,6 +127,8 @@ def sample_light(light: Light, p: mi.Point3f, model: LocalModel) -> LightSample:
         received = I * attenuation(dist, light.attenuation, clamp=model.attenuation_clamp)
         if light.kind == "spot":
             received *= spot_falloff(dr.dot(-to_light, dr.opaque(mi.Vector3f, light.direction)), light, model)
+            if light.texture is not None:
+                received *= projection(light, -to_light, position, received != 0.0)
         if light.normal is not None:  # a point standing in for an area emitter: I(θ) = I·cosθ
             received *= dr.maximum(dr.dot(dr.opaque(mi.Vector3f, light.normal), -to_light), 0.0)
     if light.flaps:
