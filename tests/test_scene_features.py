@@ -179,3 +179,70 @@ def test_textured_phong_ks_and_exponent_per_hit(mi):
     print(f"textured phong Ks and n: relMSE = {err:.3e} (peak {ref.rgb.max():.3f})")
     assert ref.rgb.max() > 0.1
     assert err <= EXACT
+
+
+# ---- 3. mesh area lights, 4. sphere area lights ---------------------------------------------
+
+QUAD_OBJ = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n"
+
+
+def _area_scene(mi, emitter_shape, *, size=24):
+    return {"type": "scene", "sensor": persp_sensor(mi, size, origin=(0, -4, 3), target=(0, 0, 0)),
+            "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale(2), "bsdf": diffuse((0.8, 0.8, 0.8))},
+            "lamp": dict(emitter_shape, emitter={"type": "area", "radiance": {"type": "rgb", "value": 4.0}})}
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_quad_light_as_obj_equals_rectangle(mi, tmp_path, k):
+    """Before: the OBJ stand-in sat on the quad's diagonal edge (sample_position(0.5, 0.5))."""
+    from localshade.local.render import render_local
+    T = mi.ScalarTransform4f
+    obj = tmp_path / "quad.obj"
+    obj.write_text(QUAD_OBJ)
+    to_world = T().translate([0.2, 0.1, 1.2]) @ T().rotate([1, 0, 0], 160) @ T().scale([0.4, 0.25, 1])
+    model = physical_shadows(area_light_points=k)
+    a = render_local(_area_scene(mi, {"type": "obj", "filename": str(obj), "to_world": to_world}), model)
+    b = render_local(_area_scene(mi, {"type": "rectangle", "to_world": to_world}), model)
+    l1 = float(np.abs(a.rgb - b.rgb).mean())
+    print(f"k={k}: l1 |obj − rectangle| = {l1:.2e} (mean {b.rgb.mean():.3f})")
+    assert b.rgb.mean() > 0.01
+    assert l1 <= 1e-3
+
+
+def test_mesh_light_stand_in_at_area_weighted_centroid(mi, tmp_path):
+    from localshade.local.scene_import import import_scene
+    from localshade.scene.loading import load_scene
+    T = mi.ScalarTransform4f
+    # an L-shaped flat mesh of three unit squares: centroid (2/3·… ) computed by hand
+    obj = tmp_path / "ell.obj"
+    obj.write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nv 0 1 0\nv 1 1 0\nv 2 1 0\nv 0 2 0\nv 1 2 0\n"
+                   "f 1 2 5\nf 1 5 4\nf 2 3 6\nf 2 6 5\nf 4 5 8\nf 4 8 7\n")
+    scene = _area_scene(mi, {"type": "obj", "filename": str(obj), "to_world": T().translate([0, 0, 1])})
+    desc = import_scene(load_scene(scene), physical_shadows())
+    (light,) = desc.lights
+    want = ((0.5 + 1.5 + 0.5) / 3, (0.5 + 0.5 + 1.5) / 3, 1.0)
+    print(f"stand-in at {light.position}, want {want}; I = {light.intensity[0]:.4f} (L·A = 12)")
+    np.testing.assert_allclose(light.position, want, atol=1e-6)
+    np.testing.assert_allclose(np.abs(light.normal), (0, 0, 1), atol=1e-9)
+    assert light.intensity[0] == pytest.approx(4.0 * 3.0)
+    k3 = import_scene(load_scene(scene), physical_shadows(area_light_points=3))
+    total = sum(l.intensity[0] for l in k3.lights)
+    print(f"k=3: {len(k3.lights)} points, total L·A = {total:.4f}")
+    assert total == pytest.approx(12.0)
+
+
+def test_small_sphere_light_one_point_within_percent_of_reference(mi):
+    """Before: a cosine lobe at a point on the sphere's surface (l1 103 % off)."""
+    from localshade.local.render import render_local
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
+    T = mi.ScalarTransform4f
+    scene = _area_scene(mi, {"type": "sphere", "to_world": T().translate([0.3, 0.2, 1.0]) @ T().scale(0.08)})
+    scene["sensor"]["sampler"] = {"type": "independent", "sample_count": 256}
+    loaded = load_scene(scene)
+    ref = render_reference(None, loaded=loaded)
+    loc = render_local(None, physical_shadows(), loaded=loaded)
+    floor = (loc.alpha > 0) & (loc.channels["emission.R"] == 0 if "emission.R" in loc.channels else loc.alpha > 0)
+    l1 = float(np.abs(loc.rgb[floor] - ref.rgb[floor]).mean() / ref.rgb[floor].mean())
+    print(f"sphere light: relative l1 local vs 256-spp reference = {l1:.3%}")
+    assert l1 <= 0.03

@@ -42,6 +42,9 @@ class Light:
     #: :math:`(u, v) = (½ + ½\,x/(z\tan δ),\; ½ + ½\,y/(z\tan δ))`, ``(x, y, z)`` the direction
     #: light → point in the spot's local frame (Mitsuba's ``spot``, δ the cutoff angle)
     texture: Any = field(default=None, compare=False)
+    #: a point standing in for a spherical emitter sits at its centre: shadow rays stop this
+    #: far short of ``position`` (at the sphere's surface), so the emitter does not shadow itself
+    radius: float = 0.0
     #: rows of the inverse of the spot's ``to_world`` linear part (world → local directions)
     to_local: tuple[tuple[float, float, float], ...] | None = None
 

@@ -315,7 +315,10 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
                     if light.kind == "directional":
                         shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
                     else:
-                        shadow_ray = si.spawn_ray_to(dr.opaque(mi.Point3f, light.position))
+                        target = dr.opaque(mi.Point3f, light.position)
+                        shadow_ray = si.spawn_ray_to(target)
+                        if light.radius > 0.0:  # stop at the spherical emitter's surface
+                            shadow_ray.maxt *= dr.maximum(1.0 - light.radius / dr.norm(target - si.p), 0.0)
                     vis &= ~scene.ray_test(shadow_ray, lit)
                 c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
                 c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
