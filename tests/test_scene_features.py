@@ -246,3 +246,41 @@ def test_small_sphere_light_one_point_within_percent_of_reference(mi):
     l1 = float(np.abs(loc.rgb[floor] - ref.rgb[floor]).mean() / ref.rgb[floor].mean())
     print(f"sphere light: relative l1 local vs 256-spp reference = {l1:.3%}")
     assert l1 <= 0.03
+
+
+# ---- 5. vertex-normal rules weld coincident vertices -----------------------------------------
+
+@pytest.mark.parametrize("rule", ["uniform", "area", "angle"])
+def test_vertex_normal_rules_weld_seam_and_poles(mi, rule):
+    """Before: seam vertices 11.8° off (one-sided average), pole vertices 90° off."""
+    from localshade.local.mesh_import import vertex_normals
+    from localshade.scene.tessellation import uv_sphere
+    P, F, exact = uv_sphere(16)
+    N = vertex_normals(P, F, rule)
+    err = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", N, exact), -1, 1)))
+    cols = 17
+    i = np.arange(len(P))
+    seam = (i % cols == 0) | (i % cols == 16)
+    pole = (i < cols) | (i >= len(P) - cols)
+    inner = err[~seam & ~pole].max()
+    print(f"{rule}: max angle to the sphere normal: interior {inner:.3f}°, seam {err[seam & ~pole].max():.3f}°, "
+          f"poles {err[pole].max():.3f}°")
+    assert err[seam & ~pole].max() <= inner + 1e-9
+    assert err[pole].max() <= 1e-6
+    # the two copies of every seam vertex get the same normal
+    np.testing.assert_allclose(N[i % cols == 0], N[i % cols == 16], atol=1e-12)
+
+
+def test_gouraud_uniform_normals_on_tessellated_sphere(mi):
+    """lambert_sphere_analytic --shading gouraud --set tessellate=16: uniform normals vs the exact
+    vertex normals differ only by the rule (≤ 11 %; before: up to 116 % at the poles/seam)."""
+    from localshade.local.render import render_local
+    scene = ROOT / "mitsuba_scenes/lambert_sphere_analytic.xml"
+    model = lambda vn: physical_shadows(shading="gouraud", tessellate=16, vertex_normals=vn)  # noqa: E731
+    a = render_local(scene, model("mesh"), resolution=(64, 64)).rgb.sum(-1)
+    b = render_local(scene, model("uniform"), resolution=(64, 64)).rgb.sum(-1)
+    lit = a > 0.01
+    worst = float((np.abs(b - a) / a)[lit].max())
+    print(f"max relative difference uniform vs mesh normals: {worst:.3f} over {lit.sum()} lit pixels")
+    assert lit.sum() > 500
+    assert worst <= 0.12

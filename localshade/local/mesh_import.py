@@ -12,24 +12,45 @@ from localshade.local.materials import map_bsdf
 from localshade.scene.loading import LoadedScene
 
 
+def weld(positions: np.ndarray, *, tolerance: float = 1e-6) -> np.ndarray:
+    """Index of the first vertex at the same place, for every vertex (V,).
+
+    Positions are compared on a grid of ``tolerance`` × the bounding-box diagonal, so vertices a
+    mesh duplicates for its texture seam or its poles (a UV sphere's first and last columns,
+    its rows of pole vertices) count as one vertex for the normal rules.
+    """
+    if len(positions) == 0:
+        return np.zeros(0, dtype=np.int64)
+    extent = float(np.linalg.norm(positions.max(axis=0) - positions.min(axis=0))) or 1.0
+    keys = np.round(positions / (tolerance * extent)).astype(np.int64)
+    _, first, inverse = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+    return first[inverse.reshape(-1)]
+
+
 def vertex_normals(positions: np.ndarray, faces: np.ndarray, rule: str) -> np.ndarray:
     """Vertex normals by averaging adjacent face normals (the seed's rule and two variants).
 
     ``uniform``: :math:`N_v = \\mathrm{normalize}(\\sum_f \\hat N_f)` (every face counts once);
     ``area``: unnormalised cross products, i.e. weighted by face area;
     ``angle``: weighted by the face's corner angle at the vertex (Thürmer & Wüthrich 1998).
+
+    The sums run over every face touching the *place* of the vertex: coincident vertices are
+    welded first (:func:`weld`), so seams and poles of tessellated spheres are smooth.
+    Degenerate faces (zero area, e.g. at a pole) contribute nothing.
     """
     v0, v1, v2 = (positions[faces[:, c]] for c in range(3))
     cross = np.cross(v1 - v0, v2 - v0)
     length = np.linalg.norm(cross, axis=1, keepdims=True)
     unit = np.divide(cross, length, out=np.zeros_like(cross), where=length > 0)
     out = np.zeros_like(positions)
+    welded = weld(positions)
+    wf = welded[faces]
     if rule == "uniform":
         for c in range(3):
-            np.add.at(out, faces[:, c], unit)
+            np.add.at(out, wf[:, c], unit)
     elif rule == "area":
         for c in range(3):
-            np.add.at(out, faces[:, c], cross)
+            np.add.at(out, wf[:, c], cross)
     elif rule == "angle":
         corners = [(v0, v1, v2), (v1, v2, v0), (v2, v0, v1)]
         for c, (a, b, cc) in enumerate(corners):
@@ -38,9 +59,10 @@ def vertex_normals(positions: np.ndarray, faces: np.ndarray, rule: str) -> np.nd
             n2 = np.linalg.norm(e2, axis=1)
             cosang = np.einsum("ij,ij->i", e1, e2) / np.maximum(n1 * n2, 1e-30)
             ang = np.arccos(np.clip(cosang, -1.0, 1.0))
-            np.add.at(out, faces[:, c], unit * ang[:, None])
+            np.add.at(out, wf[:, c], unit * ang[:, None])
     else:
         raise ValueError(rule)
+    out = out[welded]
     n = np.linalg.norm(out, axis=1, keepdims=True)
     return np.divide(out, n, out=np.zeros_like(out), where=n > 0)
 
