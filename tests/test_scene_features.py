@@ -284,3 +284,41 @@ def test_gouraud_uniform_normals_on_tessellated_sphere(mi):
     print(f"max relative difference uniform vs mesh normals: {worst:.3f} over {lit.sum()} lit pixels")
     assert lit.sum() > 500
     assert worst <= 0.12
+
+
+# ---- 6. film crop window --------------------------------------------------------------------
+
+def _crop_scene(mi, crop: bool):
+    sensor = persp_sensor(mi, 40, origin=(0, -3, 3))
+    sensor["film"] = dict(sensor["film"], height=30)
+    if crop:
+        sensor["film"].update(crop_offset_x=7, crop_offset_y=11, crop_width=20, crop_height=12)
+    return {"type": "scene", "sensor": sensor,
+            "floor": {"type": "rectangle", "to_world": mi.ScalarTransform4f().scale(2), "bsdf": diffuse((0.6, 0.5, 0.4))},
+            "ball": {"type": "sphere", "to_world": mi.ScalarTransform4f().translate([0, 0, 0.5]).scale(0.5),
+                     "bsdf": diffuse((0.2, 0.6, 0.3))},
+            "lamp": {"type": "point", "position": [1, -1, 3], "intensity": {"type": "rgb", "value": 20}}}
+
+
+def test_crop_window_is_the_same_crop_of_the_same_image(mi):
+    """Before: the whole view rendered at the crop's size, in both renderers."""
+    from localshade.local.render import render_local
+    from localshade.reference.direct import render_reference
+    full_local = render_local(_crop_scene(mi, False), physical_shadows())
+    crop_local = render_local(_crop_scene(mi, True), physical_shadows())
+    full_ref = render_reference(_crop_scene(mi, False))
+    crop_ref = render_reference(_crop_scene(mi, True))
+    window = (slice(11, 23), slice(7, 27))
+    assert crop_local.rgb.shape == crop_ref.rgb.shape == (12, 20, 3)
+    d_local = float(np.abs(crop_local.rgb - full_local.rgb[window]).max())
+    d_ref = float(np.abs(crop_ref.rgb - full_ref.rgb[window]).max())
+    print(f"crop vs full[window]: local {d_local:.2e}, reference {d_ref:.2e} (peak {full_ref.rgb.max():.3f})")
+    assert full_ref.rgb[window].max() > 0.1
+    assert d_local <= 1e-6 and d_ref <= 1e-6
+
+
+def test_crop_window_with_another_resolution_is_refused(mi):
+    from localshade.errors import InputError
+    from localshade.scene.loading import load_scene
+    with pytest.raises(InputError, match="crop window"):
+        load_scene(_crop_scene(mi, True), resolution=(16, 16))

@@ -4,7 +4,8 @@ Both the local renderer and the reference render the scene returned here with th
 film and sampler, so their images are registered sample for sample (``docs/design.md`` §1).  The sensor is
 rebuilt with a **box** reconstruction filter and a float32 RGBA film (a Gaussian filter spreads
 samples into neighbouring pixels), at the scene's resolution unless ``resolution`` overrides it;
-the scene's sampler is kept (``spp`` overrides its sample count).
+the scene's sampler is kept (``spp`` overrides its sample count).  A film crop window is kept
+(the same crop of the same image in both renderers; see :func:`_film_window`).
 
 Scenes load with ``optimize=False`` so every XML shape keeps its own id.
 """
@@ -179,8 +180,8 @@ def _rebuild_sensor(mi, base, res, spp, label):
         raise InputError(label, f"sensor '{base.class_name()}' is not supported (perspective, thinlens, orthographic)")
     p = mi.traverse(base)
     d = {"type": kind, "to_world": mi.ScalarTransform4f(_matrix(base.world_transform())),
-         "film": {"type": "hdrfilm", "width": int(res[0]), "height": int(res[1]), "rfilter": {"type": "box"},
-                  "pixel_format": "rgba", "component_format": "float32"}}
+         "film": dict({"type": "hdrfilm", "rfilter": {"type": "box"}, "pixel_format": "rgba",
+                       "component_format": "float32"}, **_film_window(base.film(), res, label))}
     if "near_clip" in p:
         d["near_clip"] = float(p["near_clip"])
         d["far_clip"] = float(p["far_clip"])
@@ -197,6 +198,24 @@ def _rebuild_sensor(mi, base, res, spp, label):
     sampler.set_sample_count(spp)
     d["sampler"] = sampler
     return mi.load_dict(d)
+
+
+def _film_window(film, res, label) -> dict:
+    """Film size and crop window of the rebuilt film: ``res`` wide and high, or — where the
+    scene's film has a crop window (``crop_offset_x/y``, ``crop_width/height``) — the full film
+    with the same window, so both renderers render the same crop of the same image.  A crop
+    window combined with another ``resolution`` is refused (which of the two was meant?)."""
+    size = tuple(int(x) for x in film.size())
+    crop = tuple(int(x) for x in film.crop_size())
+    offset = tuple(int(x) for x in film.crop_offset())
+    if crop == size and offset == (0, 0):
+        return {"width": int(res[0]), "height": int(res[1])}
+    if tuple(int(x) for x in res) != crop:
+        raise InputError(label, f"the film has a crop window ({crop[0]}x{crop[1]} at {offset[0]},{offset[1]} of "
+                                f"{size[0]}x{size[1]}); a resolution of {res[0]}x{res[1]} cannot be combined with it "
+                                "(remove the crop window or the resolution)")
+    return {"width": size[0], "height": size[1], "crop_offset_x": offset[0], "crop_offset_y": offset[1],
+            "crop_width": crop[0], "crop_height": crop[1]}
 
 
 def _matrix(transform):
