@@ -322,3 +322,95 @@ def test_crop_window_with_another_resolution_is_refused(mi):
     from localshade.scene.loading import load_scene
     with pytest.raises(InputError, match="crop window"):
         load_scene(_crop_scene(mi, True), resolution=(16, 16))
+
+
+# ---- 7. non-finite and degenerate scene values ----------------------------------------------
+
+BAD_PLY = """ply
+format ascii 1.0
+element vertex 3
+property float x
+property float y
+property float z
+element face 1
+property list uchar int vertex_indices
+end_header
+0 0 0
+1 0 0
+0 1 0
+3 0 1 7
+"""
+
+BAD_XML = """<scene version="3.0.0">
+  <sensor type="perspective"><transform name="to_world"><lookat origin="0,0,3" target="0,0,0" up="0,1,0"/></transform>
+    <film type="hdrfilm"><integer name="width" value="8"/><integer name="height" value="8"/></film></sensor>
+  <emitter type="point" id="bulb"><point name="position" x="$x" y="0" z="2"/></emitter>
+  <shape type="ply" id="tri"><string name="filename" value="$mesh"/></shape>
+</scene>
+"""
+
+
+@pytest.mark.parametrize("command", ["info", "render", "reference"])
+@pytest.mark.parametrize("x,mesh,message", [("0", "bad.ply", "shape 'tri': face index 7 is out of range"),
+                                            ("nan", "good.ply", "emitter 'bulb': 'position' has non-finite"),
+                                            ("inf", "good.ply", "emitter 'bulb': 'position' has non-finite")])
+def test_bad_scene_values_exit_2_naming_the_object(mi, tmp_path, command, x, mesh, message):
+    """Before: ``reference`` exited 0 with garbage, ``render`` an IndexError, ``info`` a segfault."""
+    import subprocess
+    import sys
+    (tmp_path / "bad.ply").write_text(BAD_PLY)
+    (tmp_path / "good.ply").write_text(BAD_PLY.replace("3 0 1 7", "3 0 1 2"))
+    (tmp_path / "s.xml").write_text(BAD_XML)
+    out = [] if command == "info" else ["-o", str(tmp_path / "o.exr")]
+    r = subprocess.run([sys.executable, "-m", "localshade", command, str(tmp_path / "s.xml"), *out,
+                        "--param", f"x={x}", "--param", f"mesh={mesh}"], capture_output=True, text=True, timeout=120)
+    print(command, r.returncode, r.stderr.strip())
+    assert r.returncode == 2
+    assert message in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "o.exr").exists()
+
+
+def _mesh(mi, P, F, N=None, UV=None):
+    m = mi.Mesh("bad", len(P), len(F), has_vertex_normals=N is not None, has_vertex_texcoords=UV is not None)
+    p = mi.traverse(m)
+    p["vertex_positions"] = mi.Float(np.array(P, dtype=np.float32).reshape(-1))
+    p["faces"] = mi.UInt32(np.array(F, dtype=np.uint32).reshape(-1))
+    if N is not None:
+        p["vertex_normals"] = mi.Float(np.array(N, dtype=np.float32).reshape(-1))
+    if UV is not None:
+        p["vertex_texcoords"] = mi.Float(np.array(UV, dtype=np.float32).reshape(-1))
+    p.update()
+    return m
+
+
+NAN = float("nan")
+TRI = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
+
+
+@pytest.mark.parametrize("case,message", [
+    ("positions", "shape 'm': 'vertex_positions' has non-finite"),
+    ("normals", "shape 'm': 'vertex_normals' has non-finite"),
+    ("uvs", "shape 'm': 'vertex_texcoords' has non-finite"),
+    ("zero direction", "emitter 'l': 'to_world' has non-finite"),
+    ("spot at inf", "emitter 'l': 'to_world' has non-finite"),
+])
+def test_non_finite_values_are_input_errors(mi, case, message):
+    from localshade.errors import InputError
+    from localshade.scene.loading import load_scene
+    light = {"type": "point", "position": [0, 0, 3]}
+    mesh = _mesh(mi, TRI, [[0, 1, 2]])
+    if case == "positions":
+        mesh = _mesh(mi, [[0, 0, 0], [1, 0, NAN], [0, 1, 0]], [[0, 1, 2]])
+    elif case == "normals":
+        mesh = _mesh(mi, TRI, [[0, 1, 2]], N=[[0, 0, 1], [0, 0, NAN], [0, 0, 1]])
+    elif case == "uvs":
+        mesh = _mesh(mi, TRI, [[0, 1, 2]], UV=[[0, 0], [1, NAN], [0, 1]])
+    elif case == "zero direction":
+        light = {"type": "directional", "direction": [0, 0, 0]}
+    else:
+        light = {"type": "spot", "to_world": mi.ScalarTransform4f().translate([float("inf"), 0, 0])}
+    scene = {"type": "scene", "sensor": persp_sensor(mi, 8), "m": mesh, "l": light}
+    with pytest.raises(InputError, match=message) as info:
+        load_scene(scene)
+    print(f"{case}: {info.value}")

@@ -148,6 +148,7 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
         raise InputError(label, "the scene has no sensor (add a <sensor> to render it)")
     if not s.emitters():
         raise InputError(label, "the scene has no emitters: nothing lights it")
+    check_scene_values(mi, s, label)
     base = s.sensors()[0]
     res = resolution or tuple(int(x) for x in base.film().crop_size())
     n = int(spp) if spp is not None else int(base.sampler().sample_count())
@@ -224,6 +225,58 @@ def _matrix(transform):
     if not np.all(np.isfinite(m)):
         raise InputError("sensor", "camera transform is not finite")
     return m.tolist()
+
+
+def _object_name(node, key: str) -> str:
+    kind = "shape" if node.class_name() not in ("Instance",) and hasattr(node, "is_mesh") else "object"
+    if hasattr(node, "get_shape"):
+        kind = "emitter"
+    elif node.class_name() == "Instance":
+        kind = "instance"
+    return f"{kind} '{node.id() or key.rpartition('.')[0] or node.class_name()}'"
+
+
+def check_scene_values(mi, scene, label) -> None:
+    """Refuse non-finite or degenerate geometry and light values before either renderer runs.
+
+    Every traversed value of the scene's shapes, shape groups, emitters and their BSDFs and
+    textures must be finite (vertex positions, normals, UVs, transforms, positions, directions,
+    intensities); every face index must name a vertex of its mesh; a directional or spot
+    emitter's transform must be invertible (a zero direction is not).  Sensor, film and sampler
+    values are checked where the sensor is rebuilt.  Raises :class:`InputError` naming the file,
+    the object and the parameter.
+    """
+    import numpy as np
+    params = mi.traverse(scene)
+    skip = (mi.Sensor, mi.Film, mi.Sampler, mi.ReconstructionFilter)
+    for key, entry in params.properties.items():
+        node = entry[2]
+        if node is None or isinstance(node, skip) or key == "allow_thread_reordering":
+            continue
+        try:
+            value = params[key]
+            value = value.matrix if hasattr(value, "matrix") else value
+            arr = np.array(value, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError, RuntimeError):
+            continue
+        name = key.rpartition(".")[2]
+        if not np.all(np.isfinite(arr)):
+            hint = " (a zero or non-finite direction?)" if name == "to_world" and hasattr(node, "get_shape") else ""
+            raise InputError(label, f"{_object_name(node, key)}: '{name}' has non-finite values (NaN or "
+                                    f"infinity){hint}")
+        if name == "to_world" and arr.size == 16 and hasattr(node, "get_shape"):
+            if abs(float(np.linalg.det(arr.reshape(4, 4)[:3, :3]))) < 1e-30:
+                raise InputError(label, f"{_object_name(node, key)}: to_world is singular (a zero direction?)")
+    seen = set()
+    for entry in params.properties.values():
+        node = entry[2]
+        if isinstance(node, mi.Mesh) and id(node) not in seen:
+            seen.add(id(node))
+            faces = np.array(node.faces_buffer(), dtype=np.int64)
+            n = int(node.vertex_count())
+            if faces.size and (faces.min() < 0 or faces.max() >= n):
+                raise InputError(label, f"shape '{node.id() or node.class_name()}': face index {int(faces.max())} is "
+                                        f"out of range (the mesh has {n} vertices)")
 
 
 def finite_or_error(where: str, name: str, value, *, minimum: float | None = 0.0) -> None:
