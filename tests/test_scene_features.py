@@ -414,3 +414,38 @@ def test_non_finite_values_are_input_errors(mi, case, message):
     with pytest.raises(InputError, match=message) as info:
         load_scene(scene)
     print(f"{case}: {info.value}")
+
+
+# ---- 8. back faces --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("two_sided", [False, True])
+@pytest.mark.parametrize("case", ["shading normal away", "winding away"])
+def test_facing_matches_mitsuba_when_shading_and_geometric_normals_disagree(mi, two_sided, case):
+    """A quad facing the camera by one normal and away by the other: Mitsuba's BSDFs decide by
+    the shading frame; the local model (Phong shading, the file's normals) decides the same way,
+    pixel for pixel, one- and two-sided."""
+    from conftest import ortho_sensor
+    from localshade.local.render import render_local
+    from localshade.reference.direct import render_reference
+    from localshade.scene.loading import load_scene
+    P = [[-1, -1, 0], [1, -1, 0], [1, 1, 0], [-1, 1, 0]]
+    F = [[0, 1, 2], [0, 2, 3]]                        # geometric normal +z, towards the camera
+    N = np.array([[0.4, 0.2, -1.0]] * 4)              # shading normal away from it
+    if case == "winding away":
+        F, N = [[0, 2, 1], [0, 3, 2]], -N             # geometric normal -z, shading normal +z-ish
+    N /= np.linalg.norm(N, axis=1, keepdims=True)
+    mesh = _mesh(mi, P, F, N=N)
+    bsdf = diffuse((0.7, 0.6, 0.5))
+    mesh.set_bsdf(mi.load_dict({"type": "twosided", "bsdf": bsdf} if two_sided else bsdf))
+    scene = {"type": "scene", "sensor": ortho_sensor(mi, 16), "m": mesh,
+             "sun": {"type": "directional", "direction": [0.3, 0.1, -1], "irradiance": {"type": "rgb", "value": 2.0}},
+             "sun2": {"type": "directional", "direction": [-0.3, 0.1, 1], "irradiance": {"type": "rgb", "value": 1.0}}}
+    loaded = load_scene(scene)
+    ref = render_reference(None, loaded=loaded)
+    loc = render_local(None, physical_shadows(), loaded=loaded)
+    diff = float(np.abs(ref.rgb - loc.rgb).max())
+    print(f"{case}, two_sided={two_sided}: lit pixels ref {int((ref.rgb.sum(-1) > 0).sum())}, "
+          f"local {int((loc.rgb.sum(-1) > 0).sum())}; max diff {diff:.2e}")
+    assert diff <= 1e-5
+    if two_sided:
+        assert ref.rgb.max() > 0.05

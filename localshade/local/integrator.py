@@ -35,7 +35,8 @@ reading the local scene description built once per render by
        23+ channels of a local render cost more than the shading.  The film's own storage is
        left empty, so ``film.bitmap()`` / ``film.write()`` show nothing: leave it off when a
        caller (e.g. the ``mitsuba`` executable) writes the film instead of using the returned
-       tensor.  Other spp, filters and films always go through the film.
+       tensor.  Other spp, filters and films always go through the film
+       (:mod:`~localshade.local.film_bypass`).
 
 Output (per sample, averaged by the film's box filter):  beauty radiance
 :math:`L = \\tfrac1π[K_a I_a + \\sum_l V_l I'_l (K_d (N·L)^+ + K_s s_l)] + L_e`, where
@@ -50,12 +51,27 @@ Scene example::
         <string name="shading" value="gouraud"/>
     </integrator>
 
-Deliberately not done: interreflection, transmission, textures other than Kd, normal maps.
+Stages of :meth:`LocalPhongIntegrator.sample` (one method each, Mitsuba-style): *material*
+(Kd, Ks, n of the hit shape; textured ones evaluated per hit), *facing*, *emission*,
+*ambient*, *direct lights* (one ``(source, diffuse, specular)`` triple per light), *AOVs*.
+
+Facing: a one-sided material is black from behind, a two-sided one is shaded with the flipped
+normal.  Front means :math:`N·V > 0` for the normal the model shades with: under Phong shading
+the interpolated shading normal (Mitsuba's own ``si.sh_frame.n`` with the file's normals, the
+local interpolation under ``interpolation=affine`` or recomputed ``vertex_normals``, so facing
+and shading never use two different normals); under flat and Gouraud shading the geometric
+normal ``si.n`` (a rasteriser's winding test).  This is Mitsuba's rule for its BSDFs, which
+test ``cos θ`` of the *shading* frame (``Frame3f::cos_theta(si.wi)``): a triangle whose
+geometric normal faces the viewer but whose shading normal does not is black in both
+renderers (tested in ``tests/test_scene_features.py``).
+
+Deliberately not done: interreflection, transmission, normal maps.
 """
 from __future__ import annotations
 
 import math
 import re
+from dataclasses import dataclass
 
 from localshade import runtime
 
@@ -64,7 +80,7 @@ runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) f
 import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
 
-from localshade.local import config
+from localshade.local import config, film_bypass
 from localshade.local.config import LocalModel
 from localshade.local.description import LocalScene
 from localshade.local.shading import eval_points, light_terms, orient
@@ -159,9 +175,9 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
     def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
         s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
         self.prepare(scene, s)
-        if not (self.bypass_film and develop and self._film_bypass_applies(s, spp)):
+        if not (self.bypass_film and develop and film_bypass.applies(s, spp)):
             return super().render(scene, sensor, seed, spp, develop, evaluate)
-        channels = self._developed_channels(scene, s, seed)
+        channels = film_bypass.developed_channels(self, scene, s, seed)
         width, height = (int(x) for x in s.film().crop_size())
         image = dr.empty(mi.Float, width * height * len(channels))
         dr.scatter(image, mi.ArrayXf(channels), dr.arange(mi.UInt32, width * height))  # interleaved
@@ -183,81 +199,49 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         """
         s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
         self.prepare(scene, s)
-        if not self._film_bypass_applies(s, spp):
+        if not film_bypass.applies(s, spp):
             return None
-        channels = self._developed_channels(scene, s, seed)
+        channels = film_bypass.developed_channels(self, scene, s, seed)
         dr.eval(*channels)
         dr.sync_thread()
         return channels
 
-    # ---- 1-spp renders without the film's image block (``bypass_film``) -----------------
-    @staticmethod
-    def _film_bypass_applies(sensor, spp) -> bool:
-        """True where :meth:`_developed_channels` reproduces Mitsuba's film bit for bit."""
-        film = sensor.film()
-        n = int(spp) if spp else int(sensor.sampler().sample_count())
-        return (n == 1 and mi.variant().startswith("llvm") and mi.is_rgb
-                and film.class_name() == "HDRFilm" and film.rfilter().is_box_filter()
-                and not film.sample_border()
-                and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
-                and re.search(r"pixel_format = rgba?,", str(film)) is not None)
+    # Kept for callers of the former private name (tests, benchmarks).
+    _film_bypass_applies = staticmethod(film_bypass.applies)
 
-    def _developed_channels(self, scene, sensor, seed) -> list:
-        """Mitsuba's ``SamplingIntegrator::render`` + ``render_sample`` + ``HDRFilm::develop`` for
-        one sample per pixel and a box filter: the developed value of every film channel.
-
-        Sample ``i`` is pixel ``i`` (row-major), seeded as Mitsuba seeds it, so the rays and
-        values are Mitsuba's own.  The film would store ``0 + v`` (an atomic add into cleared
-        storage) with weight 1 and develop ``(0 + v) / 1``: that is ``v`` except that ``-0``
-        becomes ``+0``, which the ``select`` below reproduces.
-        """
-        film, sampler = sensor.film(), sensor.sampler()
-        sampler.set_sample_count(1)
-        film.prepare(self.aov_names())
-        size = film.crop_size()
-        width, height = int(size[0]), int(size[1])
-        n = width * height
-        sampler.set_samples_per_wavefront(1)
-        sampler.seed(seed, n)
-
-        # ---- Sample positions and camera rays (as render_sample) ----
-        idx = dr.arange(mi.UInt32, n)
-        row = idx // width
-        pixel = mi.Vector2i(mi.Int32(idx - row * width), mi.Int32(row)) + mi.Vector2i(film.crop_offset())
-        scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
-        offset = -mi.ScalarVector2f(film.crop_offset()) * scale
-        sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
-        aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
-        time = mi.Float(sensor.shutter_open())
-        if sensor.shutter_open_time() > 0.0:
-            time += sampler.next_1d(True) * sensor.shutter_open_time()
-        ray, ray_weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
-        if ray.has_differentials:
-            ray.scale_differential(1.0)
-
-        # ---- Sample, then the film's channels R, G, B, [A], AOVs (the weight is 1) ----
-        L, valid, aovs = self.sample(scene, sampler, ray, None, True)
-        rgb = mi.Color3f(ray_weight * L)
-        channels = [rgb[0], rgb[1], rgb[2]]
-        if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
-            channels.append(dr.select(valid, mi.Float(1.0), mi.Float(0.0)))
-        channels += aovs
-        developed = []
-        for value in channels:
-            value = mi.Float(value)
-            if dr.width(value) != n:                                 # a literal: one value per pixel
-                value = value + dr.zeros(mi.Float, n)
-            developed.append(dr.select(value == 0.0, 0.0, value))   # -0 -> +0, as 0 + v
-        return developed
-
-    # ---- per-sample evaluation -----------------------------------------------------------
+    # ---- per-sample evaluation, in stages ------------------------------------------------
     def sample(self, scene, sampler, ray, medium=None, active=True):
-        model, desc = self.model, self.desc
+        model = self.model
         active = mi.Bool(active)
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
         hit = active & si.is_valid()
+        mat = self._material(si, hit)
+        emission = self._emission(scene, si, hit)
+        ambient, diffuse, specular = mi.Color3f(0.0), mi.Color3f(0.0), mi.Color3f(0.0)  # distinct: += is in place
+        per_light = []
+        flip = mi.Bool(False)
+        if model.shading == "unlit":
+            diffuse = dr.select(hit & mat.supported, mat.kd, 0.0)
+        else:
+            points = eval_points(model, self.desc, si, ray, mat.shape, mat.is_mesh, hit & mat.supported)
+            front = self._facing(si, ray, points)
+            lit = hit & mat.supported & (front | mat.two_sided)
+            flip = ~front & mat.two_sided
+            points = orient(points, flip)
+            ambient = self._ambient(mat, lit)
+            per_light = self._direct_lights(scene, si, points, mat, lit)
+            for _, c_d, c_s in per_light:
+                diffuse = diffuse + c_d
+                specular = specular + c_s
+        L = ambient + diffuse + specular + emission
+        aovs = self._aovs(si, hit, mat, flip, ambient, diffuse, specular, emission, per_light)
+        # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
+        valid = hit | (scene.environment() is not None and not self.hide)
+        return mi.Spectrum(L), valid, aovs
 
-        # ---- Material lookup ----
+    # ---- Material: the hit shape's Kd, Ks, n (tables, or textures evaluated per hit) ----
+    def _material(self, si, hit) -> "Surface":
+        desc = self.desc
         reg = dr.reinterpret_array(mi.UInt32, si.shape)
         shape = dr.gather(mi.UInt32, desc.shape_lookup, reg, hit)
         kd = dr.gather(mi.Color3f, self.kd_table, shape, hit)
@@ -272,72 +256,88 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         for i, tex in self._n_textured:
             m = hit & (shape == i)
             n_exp = dr.select(m, mi.Float(tex.eval_1(si, m)), n_exp)
-        two_sided = dr.gather(mi.Bool, self._two, shape, hit)
-        supported = dr.gather(mi.Bool, self._ok, shape, hit)
-        is_mesh = dr.gather(mi.Bool, self._is_mesh, shape, hit)
+        return Surface(shape=shape, kd=kd, ks=ks, exponent=n_exp,
+                       two_sided=dr.gather(mi.Bool, self._two, shape, hit),
+                       supported=dr.gather(mi.Bool, self._ok, shape, hit),
+                       is_mesh=dr.gather(mi.Bool, self._is_mesh, shape, hit))
 
-        # ---- Orientation: one-sided materials are black from behind (as Mitsuba's BSDFs) ----
-        # Phong shading decides by the shading normal (as Mitsuba's BSDFs do); flat and Gouraud
-        # by the geometric normal, as a rasteriser's winding test would.
-        to_viewer = -ray.d
-        side_n = si.sh_frame.n if model.shading in ("phong", "unlit") else si.n
-        front = dr.dot(side_n, to_viewer) > 0.0
-        lit = hit & supported & (front | two_sided)
-        flip = ~front
+    # ---- Facing: front or back, from the normal the model shades with (see the notes) ----
+    def _facing(self, si, ray, points) -> mi.Bool:
+        side_n = points[0].n if self.model.shading == "phong" else si.n
+        return dr.dot(side_n, -ray.d) > 0.0
 
-        # ---- Emission seen directly (environment background, area lights) ----
+    # ---- Emission seen directly (environment background, area lights) ----
+    def _emission(self, scene, si, hit) -> mi.Color3f:
         emission = mi.Color3f(0.0)
-        if not self.hide:
-            env = scene.environment()
-            if env is not None:
-                emission = dr.select(hit, emission, mi.Color3f(env.eval(si, ~hit)))
-            # null emitter pointers return zero from a vectorised call
-            emission += dr.select(hit, mi.Color3f(si.emitter(scene, hit).eval(si, hit)), 0.0)
+        if self.hide:
+            return emission
+        env = scene.environment()
+        if env is not None:
+            emission = dr.select(hit, emission, mi.Color3f(env.eval(si, ~hit)))
+        # null emitter pointers return zero from a vectorised call
+        return emission + dr.select(hit, mi.Color3f(si.emitter(scene, hit).eval(si, hit)), 0.0)
 
-        ambient = mi.Color3f(0.0)
-        diffuse = mi.Color3f(0.0)
-        specular = mi.Color3f(0.0)
-        per_light = []
-        if model.shading == "unlit":
-            diffuse = dr.select(hit & supported, kd, 0.0)
-        else:
-            # ---- Ambient: once, not per light ----
-            if model.ambient == "constant":
-                ia = dr.opaque(mi.Color3f, desc.ambient) + model.ambient_intensity
-                ka = kd if model.ambient_ka == "diffuse" else kd + ks
-                ambient = dr.select(lit, INV_PI * ka * ia, 0.0)
-            # ---- Direct terms, one light at a time (unrolled) ----
-            points = orient(eval_points(model, desc, si, ray, shape, is_mesh, lit), flip & two_sided)
-            terms = light_terms(points, desc, n_exp, model)
-            for light, (d_l, s_l) in zip(desc.lights, terms):
-                vis = mi.Bool(lit)
-                if model.shadows:
-                    if light.kind == "directional":
-                        shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
-                    else:
-                        target = dr.opaque(mi.Point3f, light.position)
-                        shadow_ray = si.spawn_ray_to(target)
-                        if light.radius > 0.0:  # stop at the spherical emitter's surface
-                            shadow_ray.maxt *= dr.maximum(1.0 - light.radius / dr.norm(target - si.p), 0.0)
-                    vis &= ~scene.ray_test(shadow_ray, lit)
-                c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
-                c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
-                diffuse += c_d
-                specular += c_s
-                per_light.append((light.source, c_d + c_s))
+    # ---- Ambient: once per sample, not per light ----
+    def _ambient(self, mat: "Surface", lit) -> mi.Color3f:
+        model = self.model
+        if model.ambient != "constant":
+            return mi.Color3f(0.0)
+        ia = dr.opaque(mi.Color3f, self.desc.ambient) + model.ambient_intensity
+        ka = mat.kd if model.ambient_ka == "diffuse" else mat.kd + mat.ks
+        return dr.select(lit, INV_PI * ka * ia, 0.0)
 
-        L = ambient + diffuse + specular + emission
-        n_out = dr.select(hit, dr.select(flip & two_sided, -si.sh_frame.n, si.sh_frame.n), 0.0)
-        aovs = [*ambient, *diffuse, *specular, *emission, *dr.select(hit, kd, 0.0), *n_out,
+    # ---- Direct lights: each light's diffuse and specular radiance (unrolled) ----
+    def _direct_lights(self, scene, si, points, mat: "Surface", lit) -> list:
+        """Per light of ``desc.lights`` (in order): ``(source, diffuse, specular)``, the radiance
+        :math:`\\tfrac1π V_l K_d d_l` and :math:`\\tfrac1π V_l K_s s_l` (``mi.Color3f``), where
+        :math:`d_l, s_l` are :func:`~localshade.local.shading.light_terms` over the shading
+        ``points`` (already oriented) and :math:`V_l` the shadow test from ``si`` (1 without
+        ``shadows``); zero outside ``lit``.  ``source`` is the Mitsuba emitter's id (several
+        stand-in points of one area emitter share it).  The intensity → radiance factor 1/π is
+        ``docs/design.md`` §2.
+        """
+        desc, model = self.desc, self.model
+        out = []
+        terms = light_terms(points, desc, mat.exponent, model)
+        for light, (d_l, s_l) in zip(desc.lights, terms):
+            vis = mi.Bool(lit)
+            if model.shadows:
+                if light.kind == "directional":
+                    shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
+                else:
+                    target = dr.opaque(mi.Point3f, light.position)
+                    shadow_ray = si.spawn_ray_to(target)
+                    if light.radius > 0.0:  # stop at the spherical emitter's surface
+                        shadow_ray.maxt *= dr.maximum(1.0 - light.radius / dr.norm(target - si.p), 0.0)
+                vis &= ~scene.ray_test(shadow_ray, lit)
+            out.append((light.source, dr.select(vis, INV_PI * mat.kd * d_l, 0.0),
+                        dr.select(vis, INV_PI * mat.ks * s_l, 0.0)))
+        return out
+
+    # ---- AOVs: the layers of the EXR contract (docs/design.md §4), then one per light ----
+    def _aovs(self, si, hit, mat: "Surface", flip, ambient, diffuse, specular, emission, per_light) -> list:
+        n_out = dr.select(hit, dr.select(flip, -si.sh_frame.n, si.sh_frame.n), 0.0)
+        aovs = [*ambient, *diffuse, *specular, *emission, *dr.select(hit, mat.kd, 0.0), *n_out,
                 *dr.select(hit, si.p, 0.0), dr.select(hit, si.t, 0.0),
-                dr.select(hit & ~supported, 1.0, 0.0)]
+                dr.select(hit & ~mat.supported, 1.0, 0.0)]
         if self.per_light:
             for src in self._sources:
                 acc = mi.Color3f(0.0)
-                for s, c in per_light:
+                for s, c_d, c_s in per_light:
                     if s == src:
-                        acc += c
+                        acc = acc + c_d + c_s
                 aovs += [*acc]
-        # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
-        valid = hit | (scene.environment() is not None and not self.hide)
-        return mi.Spectrum(L), valid, aovs
+        return aovs
+
+
+@dataclass
+class Surface:
+    """The material at each hit (stage ``_material``): index into ``desc.shapes``, Kd, Ks, n."""
+
+    shape: mi.UInt32
+    kd: mi.Color3f
+    ks: mi.Color3f
+    exponent: mi.Float
+    two_sided: mi.Bool
+    supported: mi.Bool
+    is_mesh: mi.Bool

@@ -1,0 +1,81 @@
+"""The ``local_phong`` integrator's 1-spp film bypass: Mitsuba's film develop, reproduced.
+
+At one sample per pixel with a box filter every pixel receives one sample of weight 1, so
+Mitsuba's ``HDRFilm`` stores ``0 + v`` (an atomic add into cleared storage) and develops
+``(0 + v) / 1``.  :func:`developed_channels` computes those values straight from the sampling
+kernel — the camera rays exactly as ``SamplingIntegrator::render`` + ``render_sample`` make
+them, then the integrator's ``sample`` — and skips one atomic add per channel per sample, the
+clearing of the film storage and the develop pass, which for the 23+ channels of a local render
+cost more than the shading.  Bit-identical to the film (tested); :func:`applies` says where.
+"""
+from __future__ import annotations
+
+import re
+
+from localshade import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
+
+
+def applies(sensor, spp) -> bool:
+    """True where :func:`developed_channels` reproduces Mitsuba's film bit for bit: 1 spp, an
+    LLVM RGB variant, an ``hdrfilm`` with a box filter, no border, RGB(A) pixels."""
+    film = sensor.film()
+    n = int(spp) if spp else int(sensor.sampler().sample_count())
+    return (n == 1 and mi.variant().startswith("llvm") and mi.is_rgb
+            and film.class_name() == "HDRFilm" and film.rfilter().is_box_filter()
+            and not film.sample_border()
+            and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
+            and re.search(r"pixel_format = rgba?,", str(film)) is not None)
+
+
+def developed_channels(integrator, scene, sensor, seed) -> list:
+    """Mitsuba's ``SamplingIntegrator::render`` + ``render_sample`` + ``HDRFilm::develop`` for
+    one sample per pixel and a box filter: the developed value of every film channel
+    (``R, G, B, [A]``, then ``integrator.aov_names()``), each a ``mi.Float`` of W×H values.
+
+    Sample ``i`` is pixel ``i`` (row-major, inside the film's crop window), seeded as Mitsuba
+    seeds it, so the rays and values are Mitsuba's own.  The film would develop ``0 + v``: that
+    is ``v`` except that ``-0`` becomes ``+0``, which the ``select`` below reproduces.
+    """
+    film, sampler = sensor.film(), sensor.sampler()
+    sampler.set_sample_count(1)
+    film.prepare(integrator.aov_names())
+    size = film.crop_size()
+    width, height = int(size[0]), int(size[1])
+    n = width * height
+    sampler.set_samples_per_wavefront(1)
+    sampler.seed(seed, n)
+
+    # ---- Sample positions and camera rays (as render_sample) ----
+    idx = dr.arange(mi.UInt32, n)
+    row = idx // width
+    pixel = mi.Vector2i(mi.Int32(idx - row * width), mi.Int32(row)) + mi.Vector2i(film.crop_offset())
+    scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
+    offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+    sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
+    aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+    time = mi.Float(sensor.shutter_open())
+    if sensor.shutter_open_time() > 0.0:
+        time += sampler.next_1d(True) * sensor.shutter_open_time()
+    ray, ray_weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+    if ray.has_differentials:
+        ray.scale_differential(1.0)
+
+    # ---- Sample, then the film's channels R, G, B, [A], AOVs (the weight is 1) ----
+    L, valid, aovs = integrator.sample(scene, sampler, ray, None, True)
+    rgb = mi.Color3f(ray_weight * L)
+    channels = [rgb[0], rgb[1], rgb[2]]
+    if mi.has_flag(film.flags(), mi.FilmFlags.Alpha):
+        channels.append(dr.select(valid, mi.Float(1.0), mi.Float(0.0)))
+    channels += aovs
+    developed = []
+    for value in channels:
+        value = mi.Float(value)
+        if dr.width(value) != n:                                 # a literal: one value per pixel
+            value = value + dr.zeros(mi.Float, n)
+        developed.append(dr.select(value == 0.0, 0.0, value))   # -0 -> +0, as 0 + v
+    return developed
