@@ -53,6 +53,10 @@ def test_instanced_group_is_exact(mi):
     print(f"instanced_group: relMSE physical+shadows = {err:.3e} (limit {EXACT:g})")
     assert err <= EXACT
     entries = {e.object: e for e in departures_of(PROBES / "instanced_group.xml").entries}
+    rule = {e.object: e for e in departures_of(PROBES / "instanced_group.xml",
+                                               physical_shadows(vertex_normals="uniform")).entries}
+    assert rule["shape 'glossy_ball'"].status == "approximate" and "uniform" in rule["shape 'glossy_ball'"].detail
+    assert rule["shape 'matte_ball'"].status == "exact"
     for name in ("instance 'first'", "instance 'second'", "instance 'third'", "shape 'glossy_ball'",
                  "shape 'matte_ball'"):
         assert entries[name].status == "exact", entries[name]
@@ -236,16 +240,25 @@ def test_small_sphere_light_one_point_within_percent_of_reference(mi):
     from localshade.local.render import render_local
     from localshade.reference.direct import render_reference
     from localshade.scene.loading import load_scene
-    T = mi.ScalarTransform4f
-    scene = _area_scene(mi, {"type": "sphere", "to_world": T().translate([0.3, 0.2, 1.0]) @ T().scale(0.08)})
-    scene["sensor"]["sampler"] = {"type": "independent", "sample_count": 256}
-    loaded = load_scene(scene)
+    loaded = load_scene(PROBES / "sphere_light.xml", spp=256, resolution=(24, 24))
     ref = render_reference(None, loaded=loaded)
     loc = render_local(None, physical_shadows(), loaded=loaded)
-    floor = (loc.alpha > 0) & (loc.channels["emission.R"] == 0 if "emission.R" in loc.channels else loc.alpha > 0)
+    floor = loc.alpha > 0
     l1 = float(np.abs(loc.rgb[floor] - ref.rgb[floor]).mean() / ref.rgb[floor].mean())
     print(f"sphere light: relative l1 local vs 256-spp reference = {l1:.3%}")
     assert l1 <= 0.03
+    (entry,) = [e for e in departures_of(PROBES / "sphere_light.xml").entries if e.object == "emitter 'bulb'"]
+    assert entry.status == "approximate" and "L·π r²" in entry.detail
+
+
+@pytest.mark.parametrize("k", [1, 2])
+def test_quad_light_probes_obj_and_rectangle_agree(mi, k):
+    from localshade.local.render import render_local
+    a = render_local(PROBES / "quad_light_obj.xml", physical_shadows(area_light_points=k))
+    b = render_local(PROBES / "quad_light_rectangle.xml", physical_shadows(area_light_points=k))
+    l1 = float(np.abs(a.rgb - b.rgb).mean())
+    print(f"probes, k={k}: l1 |obj − rectangle| = {l1:.2e} (mean {b.rgb.mean():.3f})")
+    assert b.rgb.mean() > 0.01 and l1 <= 1e-3
 
 
 # ---- 5. vertex-normal rules weld coincident vertices -----------------------------------------
@@ -315,6 +328,12 @@ def test_crop_window_is_the_same_crop_of_the_same_image(mi):
     print(f"crop vs full[window]: local {d_local:.2e}, reference {d_ref:.2e} (peak {full_ref.rgb.max():.3f})")
     assert full_ref.rgb[window].max() > 0.1
     assert d_local <= 1e-6 and d_ref <= 1e-6
+
+
+def test_crop_window_probe_is_exact(mi):
+    err, ref, _ = relmse_vs_reference(PROBES / "crop_window.xml")
+    print(f"crop_window: relMSE = {err:.3e}, image {ref.rgb.shape}")
+    assert ref.rgb.shape == (16, 24, 3) and err <= EXACT
 
 
 def test_crop_window_with_another_resolution_is_refused(mi):
@@ -394,6 +413,7 @@ TRI = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
     ("uvs", "shape 'm': 'vertex_texcoords' has non-finite"),
     ("zero direction", "emitter 'l': 'to_world' has non-finite"),
     ("spot at inf", "emitter 'l': 'to_world' has non-finite"),
+    ("probe", "emitter 'bulb': 'position' has non-finite"),
 ])
 def test_non_finite_values_are_input_errors(mi, case, message):
     from localshade.errors import InputError
@@ -411,6 +431,8 @@ def test_non_finite_values_are_input_errors(mi, case, message):
     else:
         light = {"type": "spot", "to_world": mi.ScalarTransform4f().translate([float("inf"), 0, 0])}
     scene = {"type": "scene", "sensor": persp_sensor(mi, 8), "m": mesh, "l": light}
+    if case == "probe":
+        scene = PROBES / "nan_light.xml"
     with pytest.raises(InputError, match=message) as info:
         load_scene(scene)
     print(f"{case}: {info.value}")
@@ -449,3 +471,17 @@ def test_facing_matches_mitsuba_when_shading_and_geometric_normals_disagree(mi, 
     assert diff <= 1e-5
     if two_sided:
         assert ref.rgb.max() > 0.05
+
+
+# ---- the shape and emitter records ------------------------------------------------------------
+
+@pytest.mark.parametrize("sets,status,word", [({}, "exact", "PLYMesh"), ({"shading": "gouraud"}, "approximate", "Gouraud"),
+                                              ({"shading": "flat"}, "approximate", "flat"),
+                                              ({"interpolation": "affine"}, "approximate", "screen space")])
+def test_shape_records_follow_the_shading_mode(mi, sets, status, word):
+    deps = departures_of(ROOT / "mitsuba_scenes/lambert_sphere.xml", physical_shadows(**sets))
+    (shape,) = [e for e in deps.entries if e.object.startswith("shape ")]
+    (light,) = [e for e in deps.entries if e.object.startswith("emitter ")]
+    print(shape, light)
+    assert shape.status == status and word in shape.detail
+    assert light.status == "exact"

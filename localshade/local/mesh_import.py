@@ -232,6 +232,9 @@ def _classify_shape(departures: Departures, info: ShapeInfo, model: LocalModel) 
         departures.exact(obj, f"{info.kind} emitter surface (seen as Mitsuba sees it)")
     elif model.shading in _INTERPOLATION:
         departures.approximate(obj, _INTERPOLATION[model.shading], "the model's shading mode, not Mitsuba's")
+    elif model.interpolation == "affine" and info.is_mesh:
+        departures.approximate(obj, "normals interpolated in screen space (interpolation=affine)",
+                               "Mitsuba interpolates perspective-correctly")
     elif model.vertex_normals != "mesh" and info.is_mesh:
         departures.approximate(obj, f"vertex normals recomputed by the '{model.vertex_normals}' rule",
                                "not the mesh's own normals")
