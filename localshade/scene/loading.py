@@ -228,10 +228,12 @@ def _matrix(transform):
 
 
 def _object_name(node, key: str) -> str:
-    kind = "shape" if node.class_name() not in ("Instance",) and hasattr(node, "is_mesh") else "object"
-    if hasattr(node, "get_shape"):
-        kind = "emitter"
-    elif node.class_name() == "Instance":
+    """``emitter 'id'``, ``shape 'id'``, ``instance 'id'``, ``bsdf 'id'``, ``texture 'id'`` (the
+    traversal path where the object has no id)."""
+    import mitsuba as mi
+    kinds = [(mi.Emitter, "emitter"), (mi.BSDF, "bsdf"), (mi.Texture, "texture"), (mi.Shape, "shape")]
+    kind = next((name for cls, name in kinds if isinstance(node, cls)), "object")
+    if node.class_name() == "Instance":
         kind = "instance"
     return f"{kind} '{node.id() or key.rpartition('.')[0] or node.class_name()}'"
 
@@ -261,10 +263,10 @@ def check_scene_values(mi, scene, label) -> None:
             continue
         name = key.rpartition(".")[2]
         if not np.all(np.isfinite(arr)):
-            hint = " (a zero or non-finite direction?)" if name == "to_world" and hasattr(node, "get_shape") else ""
+            hint = " (a zero or non-finite direction?)" if name == "to_world" and isinstance(node, mi.Emitter) else ""
             raise InputError(label, f"{_object_name(node, key)}: '{name}' has non-finite values (NaN or "
                                     f"infinity){hint}")
-        if name == "to_world" and arr.size == 16 and hasattr(node, "get_shape"):
+        if name == "to_world" and arr.size == 16 and isinstance(node, mi.Emitter):
             if abs(float(np.linalg.det(arr.reshape(4, 4)[:3, :3]))) < 1e-30:
                 raise InputError(label, f"{_object_name(node, key)}: to_world is singular (a zero direction?)")
     seen = set()
