@@ -130,6 +130,7 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel, departures: Depart
             departures.approximate(f"emitter '{eid}'", "mean radiance as ambient: Ia = π·(solid-angle mean of L)",
                                    "the map's directional variation is dropped")
         else:
+            departures.unsupported(f"emitter '{eid}'", f"{cls}: no local-model equivalent", "refused")
             raise UnsupportedError(label, f"emitter '{eid}' of type '{cls}' has no local-model equivalent "
                                           "(supported: point, spot, directional, area, constant, envmap)")
     ids = [l.id for l in lights]
