@@ -32,7 +32,8 @@ class Light:
     direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     cutoff_deg: float = 180.0
     beam_width_deg: float = 180.0
-    #: for points standing in for an area emitter: I(θ) = intensity · max(cos θ, 0) about ``normal``
+    #: for points standing in for a flat area-emitter cell: I(θ) = intensity · max(cos θ, 0) about
+    #: ``normal``; ``None``: isotropic (point and spot lights, the centre of a sphere emitter)
     normal: tuple[float, float, float] | None = None
     #: the Mitsuba emitter this light comes from (several lights may share one)
     source: str = ""
