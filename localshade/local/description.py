@@ -32,12 +32,22 @@ class Light:
     direction: tuple[float, float, float] = (0.0, 0.0, -1.0)
     cutoff_deg: float = 180.0
     beam_width_deg: float = 180.0
-    #: for points standing in for an area emitter: I(θ) = intensity · max(cos θ, 0) about ``normal``
+    #: for points standing in for a flat area-emitter cell: I(θ) = intensity · max(cos θ, 0) about
+    #: ``normal``; ``None``: isotropic (point and spot lights, the centre of a sphere emitter)
     normal: tuple[float, float, float] | None = None
     #: the Mitsuba emitter this light comes from (several lights may share one)
     source: str = ""
     attenuation: tuple[float, float, float] | None = None
     flaps: tuple[tuple[float, float, float, float], ...] = ()
+    #: projector spot: the spot's ``texture`` (an ``mi.Texture``) multiplies the intensity at
+    #: :math:`(u, v) = (½ + ½\,x/(z\tan δ),\; ½ + ½\,y/(z\tan δ))`, ``(x, y, z)`` the direction
+    #: light → point in the spot's local frame (Mitsuba's ``spot``, δ the cutoff angle)
+    texture: Any = field(default=None, compare=False)
+    #: a point standing in for a spherical emitter sits at its centre: shadow rays stop this
+    #: far short of ``position`` (at the sphere's surface), so the emitter does not shadow itself
+    radius: float = 0.0
+    #: rows of the inverse of the spot's ``to_world`` linear part (world → local directions)
+    to_local: tuple[tuple[float, float, float], ...] | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +85,15 @@ class MeshData:
     face_normals: Any   # mi.Normal3f, unit, geometric (right-handed winding)
     vertex_count: int = 0
     face_count: int = 0
+    #: shape groups (``shapegroup`` + ``instance``): the meshes inside a group are stored once,
+    #: in the group's space, and placed per hit by the instance's ``to_world``.
+    #: ``instance_lookup`` maps the Mitsuba registry id of ``si.instance`` to a slot (0: not
+    #: instanced); ``instance_rows``/``instance_normal_rows`` hold, per slot, the three rows of
+    #: the 3×4 affine matrix and of the normal matrix :math:`M^{-T}` (``mi.Vector4f`` each; slot
+    #: 0 is the identity).  ``None`` where the scene has no instances.
+    instance_lookup: Any = None
+    instance_rows: Any = None
+    instance_normal_rows: Any = None
 
 
 @dataclass
@@ -86,6 +105,8 @@ class ShapeInfo:
     face_count: int
     vertex_count: int
     emitter: str | None = None
+    #: inside a shape group (its mesh is in the group's space; see :class:`MeshData`)
+    instanced: bool = False
 
 
 @dataclass

@@ -4,7 +4,8 @@ Both the local renderer and the reference render the scene returned here with th
 film and sampler, so their images are registered sample for sample (``docs/design.md`` §1).  The sensor is
 rebuilt with a **box** reconstruction filter and a float32 RGBA film (a Gaussian filter spreads
 samples into neighbouring pixels), at the scene's resolution unless ``resolution`` overrides it;
-the scene's sampler is kept (``spp`` overrides its sample count).
+the scene's sampler is kept (``spp`` overrides its sample count).  A film crop window is kept
+(the same crop of the same image in both renderers; see :func:`_film_window`).
 
 Scenes load with ``optimize=False`` so every XML shape keeps its own id.
 """
@@ -147,6 +148,7 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
         raise InputError(label, "the scene has no sensor (add a <sensor> to render it)")
     if not s.emitters():
         raise InputError(label, "the scene has no emitters: nothing lights it")
+    check_scene_values(mi, s, label)
     base = s.sensors()[0]
     res = resolution or tuple(int(x) for x in base.film().crop_size())
     n = int(spp) if spp is not None else int(base.sampler().sample_count())
@@ -179,8 +181,8 @@ def _rebuild_sensor(mi, base, res, spp, label):
         raise InputError(label, f"sensor '{base.class_name()}' is not supported (perspective, thinlens, orthographic)")
     p = mi.traverse(base)
     d = {"type": kind, "to_world": mi.ScalarTransform4f(_matrix(base.world_transform())),
-         "film": {"type": "hdrfilm", "width": int(res[0]), "height": int(res[1]), "rfilter": {"type": "box"},
-                  "pixel_format": "rgba", "component_format": "float32"}}
+         "film": dict({"type": "hdrfilm", "rfilter": {"type": "box"}, "pixel_format": "rgba",
+                       "component_format": "float32"}, **_film_window(base.film(), res, label))}
     if "near_clip" in p:
         d["near_clip"] = float(p["near_clip"])
         d["far_clip"] = float(p["far_clip"])
@@ -199,12 +201,84 @@ def _rebuild_sensor(mi, base, res, spp, label):
     return mi.load_dict(d)
 
 
+def _film_window(film, res, label) -> dict:
+    """Film size and crop window of the rebuilt film: ``res`` wide and high, or — where the
+    scene's film has a crop window (``crop_offset_x/y``, ``crop_width/height``) — the full film
+    with the same window, so both renderers render the same crop of the same image.  A crop
+    window combined with another ``resolution`` is refused (which of the two was meant?)."""
+    size = tuple(int(x) for x in film.size())
+    crop = tuple(int(x) for x in film.crop_size())
+    offset = tuple(int(x) for x in film.crop_offset())
+    if crop == size and offset == (0, 0):
+        return {"width": int(res[0]), "height": int(res[1])}
+    if tuple(int(x) for x in res) != crop:
+        raise InputError(label, f"the film has a crop window ({crop[0]}x{crop[1]} at {offset[0]},{offset[1]} of "
+                                f"{size[0]}x{size[1]}); a resolution of {res[0]}x{res[1]} cannot be combined with it "
+                                "(remove the crop window or the resolution)")
+    return {"width": size[0], "height": size[1], "crop_offset_x": offset[0], "crop_offset_y": offset[1],
+            "crop_width": crop[0], "crop_height": crop[1]}
+
+
 def _matrix(transform):
     import numpy as np
     m = np.array(transform.matrix, dtype=np.float64).reshape(-1, 4, 4)[0]
     if not np.all(np.isfinite(m)):
         raise InputError("sensor", "camera transform is not finite")
     return m.tolist()
+
+
+def _object_name(node, key: str) -> str:
+    """``emitter 'id'``, ``shape 'id'``, ``instance 'id'``, ``bsdf 'id'``, ``texture 'id'`` (the
+    traversal path where the object has no id)."""
+    import mitsuba as mi
+    kinds = [(mi.Emitter, "emitter"), (mi.BSDF, "bsdf"), (mi.Texture, "texture"), (mi.Shape, "shape")]
+    kind = next((name for cls, name in kinds if isinstance(node, cls)), "object")
+    if node.class_name() == "Instance":
+        kind = "instance"
+    return f"{kind} '{node.id() or key.rpartition('.')[0] or node.class_name()}'"
+
+
+def check_scene_values(mi, scene, label) -> None:
+    """Refuse non-finite or degenerate geometry and light values before either renderer runs.
+
+    Every traversed value of the scene's shapes, shape groups, emitters and their BSDFs and
+    textures must be finite (vertex positions, normals, UVs, transforms, positions, directions,
+    intensities); every face index must name a vertex of its mesh; a directional or spot
+    emitter's transform must be invertible (a zero direction is not).  Sensor, film and sampler
+    values are checked where the sensor is rebuilt.  Raises :class:`InputError` naming the file,
+    the object and the parameter.
+    """
+    import numpy as np
+    params = mi.traverse(scene)
+    skip = (mi.Sensor, mi.Film, mi.Sampler, mi.ReconstructionFilter)
+    for key, entry in params.properties.items():
+        node = entry[2]
+        if node is None or isinstance(node, skip) or key == "allow_thread_reordering":
+            continue
+        try:
+            value = params[key]
+            value = value.matrix if hasattr(value, "matrix") else value
+            arr = np.array(value, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError, RuntimeError):
+            continue
+        name = key.rpartition(".")[2]
+        if not np.all(np.isfinite(arr)):
+            hint = " (a zero or non-finite direction?)" if name == "to_world" and isinstance(node, mi.Emitter) else ""
+            raise InputError(label, f"{_object_name(node, key)}: '{name}' has non-finite values (NaN or "
+                                    f"infinity){hint}")
+        if name == "to_world" and arr.size == 16 and isinstance(node, mi.Emitter):
+            if abs(float(np.linalg.det(arr.reshape(4, 4)[:3, :3]))) < 1e-30:
+                raise InputError(label, f"{_object_name(node, key)}: to_world is singular (a zero direction?)")
+    seen = set()
+    for entry in params.properties.values():
+        node = entry[2]
+        if isinstance(node, mi.Mesh) and id(node) not in seen:
+            seen.add(id(node))
+            faces = np.array(node.faces_buffer(), dtype=np.int64)
+            n = int(node.vertex_count())
+            if faces.size and (faces.min() < 0 or faces.max() >= n):
+                raise InputError(label, f"shape '{node.id() or node.class_name()}': face index {int(faces.max())} is "
+                                        f"out of range (the mesh has {n} vertices)")
 
 
 def finite_or_error(where: str, name: str, value, *, minimum: float | None = 0.0) -> None:
