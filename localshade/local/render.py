@@ -194,7 +194,7 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     elif model.tessellate and loaded.tessellated != model.tessellate:
         loaded = tessellated(loaded, model.tessellate)
     integ = make_local_integrator(model, per_light=per_light, unsupported=unsupported, label=loaded.label)
-    integ.desc = import_scene(loaded, model, unsupported=unsupported)
+    desc = integ.desc = import_scene(loaded, model, unsupported=unsupported)
     integ._build_tables()
     integ._prepared_for = loaded.scene
     names = ["R", "G", "B", "A"] + integ.aov_names()
@@ -204,6 +204,8 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
                                        settings={"model": model.to_dict(), "per_light": per_light,
                                                  "unsupported": unsupported}))
     frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
+    # how each object is reproduced (docs/design.md §6): read back by compare, ladder, check
+    frame.attributes["departures"] = desc.departures.to_json()
     return frame
 
 

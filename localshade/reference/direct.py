@@ -23,6 +23,8 @@ runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) f
 
 import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
+import json  # noqa: E402
+
 import numpy as np
 
 from localshade.errors import InputError
@@ -140,4 +142,17 @@ def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution
     frame.attributes.update(provenance(loaded, seed=seed, renderer=f"mitsuba:{integrator}",
                                        settings={"integrator": integrator, "mode": "per_light" if per_light else "joint",
                                                  "max_depth": max_depth if integrator == "path" else 2}))
+    frame.attributes["integrator"] = integrator
+    w = reference_warnings(integrator)
+    if w:
+        frame.attributes["warnings"] = json.dumps(w)
     return frame
+
+
+#: the warning a path-traced reference carries into every comparison against it
+PATH_WARNING = "reference integrator 'path' includes indirect light no local model produces: never exact"
+
+
+def reference_warnings(integrator: str) -> list[str]:
+    """What makes a reference rendered with ``integrator`` weaker than it looks, one line each."""
+    return [PATH_WARNING] if integrator == "path" else []
