@@ -16,6 +16,7 @@ import math
 import os
 from pathlib import Path
 
+from localshade.cli.departures import add_strict, report
 from localshade.errors import InputError
 from localshade.io.jsonio import format_number
 
@@ -59,6 +60,7 @@ def add_arguments(p) -> None:
     p.add_argument("--coverage", type=float, default=None, metavar="T",
                    help="exclude pixels whose coverage A < T in either file (default 0.5)")
     p.add_argument("--no-coverage-mask", action="store_true", help="keep pixels whatever their coverage")
+    add_strict(p)
 
 
 # ---- argument checks -------------------------------------------------------------------------
@@ -174,6 +176,11 @@ def _verdicts(cmp, gates) -> tuple[list[str], bool]:
     from localshade.measure import metrics
 
     lines, failed = [], False
+    if cmp.vacuous:  # nothing measured: no gate passes
+        for layer, metric, limit in gates:
+            name = metric if layer == "beauty" else f"{layer}.{metric}"
+            lines.append(f"{'FAIL':<6}{name}: nothing measured")
+        return lines, bool(gates)
     for layer, metric, limit in gates:
         try:
             value = cmp.value(metric, layer)
@@ -243,6 +250,7 @@ def run(args) -> int:
                                  noise_floor=frames.get("noise-floor"), coverage=coverage,
                                  fail_tol=args.tol, **opts)
     verdict_lines, failed = _verdicts(cmp, gates)
+    report(args.test, cmp.departure_lines(), cmp.warnings, strict=args.strict)
 
     # ---- outputs: all staged, then renamed together ------------------------------------------------
     if outputs:
@@ -280,7 +288,13 @@ def run(args) -> int:
                                         vmax=1.0 if kind == "flip" else None,
                                         title=f"{Path(args.test).name} vs {Path(args.reference).name}: {kind}")
 
-    print(_table(cmp))
+    if cmp.vacuous:
+        mk = cmp.mask
+        print(f"reference  {cmp.reference}\ntest       {cmp.test}")
+        print(f"pixels     {mk.compared} of {mk.pixels} compared, {cmp.lit_pixels} lit")
+        print(cmp.nothing_measured())
+    else:
+        print(_table(cmp))
     if verdict_lines:
         print()
         print("\n".join(verdict_lines))

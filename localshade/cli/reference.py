@@ -1,6 +1,7 @@
 """``localshade reference``: the physically based reference (Mitsuba direct/path) as EXR."""
 from __future__ import annotations
 
+from localshade.cli.departures import add_strict, report
 from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
 
 HELP = "render the physically based reference with Mitsuba's direct (or path) integrator"
@@ -14,6 +15,7 @@ def add_arguments(p):
                    help="replace analytic spheres by N-segment meshes (as render --set tessellate=N)")
     p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
                    help="auto: each delta emitter alone, summed (deterministic); joint: as Mitsuba would")
+    add_strict(p)
 
 
 def run(args) -> int:
@@ -21,7 +23,8 @@ def run(args) -> int:
     from localshade.scene.loading import parse_resolution
     check_spp_seed(args)
     out = check_output(args.output, args.scene)
-    from localshade.reference.direct import render_reference
+    from localshade.reference.direct import reference_warnings, render_reference
+    report(args.scene, [], reference_warnings(args.integrator), strict=args.strict)
     frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                              integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,
                              progress=progress_enabled(args), params=scene_params(args.param),

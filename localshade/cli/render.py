@@ -1,6 +1,7 @@
 """``localshade render``: render a scene with the local Phong model into a layered EXR."""
 from __future__ import annotations
 
+from localshade.cli.departures import add_strict, report
 from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
 
 HELP = "render a scene with the local Phong model (EXR with ambient/diffuse/specular/... layers)"
@@ -15,6 +16,7 @@ def add_arguments(p):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any local-model setting, e.g. attenuation.key=1,0.1,0.01 (repeatable)")
     p.add_argument("--per-light", action="store_true", help="also write one light_<id> layer per light")
+    add_strict(p)
 
 
 def build_model(args):
@@ -41,6 +43,8 @@ def run(args) -> int:
                          resolution=parse_resolution(args.resolution), per_light=args.per_light,
                          unsupported=args.unsupported, progress=progress_enabled(args),
                          params=scene_params(args.param))
+    from localshade.local.departures import Departures
+    report(args.scene, Departures.from_json(frame.attributes["departures"]).lines(), strict=args.strict)
     write_exr(out, frame, compression=args.compression)
     w, h = frame.size
     print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, layers: "
