@@ -1,0 +1,31 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- phong_quad: a phong quad under one point light; the exact baseline of the probes (ladder ends exact). -->
+<scene version="3.0.0">
+    <integrator type="direct"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world">
+            <lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="stratified">
+            <integer name="sample_count" value="1"/>
+            <boolean name="jitter" value="false"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="16"/>
+            <integer name="height" value="16"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <emitter type="point" id="lamp">
+        <point name="position" x="0.5" y="0.8" z="2"/>
+        <rgb name="intensity" value="4, 4, 4"/>
+    </emitter>
+    <shape type="rectangle" id="quad">
+        <bsdf type="phong" id="m">
+            <rgb name="diffuse_reflectance" value="0.5, 0.3, 0.2"/>
+            <rgb name="specular_reflectance" value="0.3, 0.3, 0.3"/>
+            <float name="exponent" value="20"/>
+        </bsdf>
+    </shape>
+</scene>

@@ -1,0 +1,32 @@
+<?xml version="1.0" encoding="utf-8"?>
+<!-- textured_roughness: roughconductor with a textured alpha: the local model uses the texture's mean (a named departure). -->
+<scene version="3.0.0">
+    <integrator type="direct"/>
+    <sensor type="perspective">
+        <float name="fov" value="40"/>
+        <transform name="to_world">
+            <lookat origin="0, 0, 4" target="0, 0, 0" up="0, 1, 0"/>
+        </transform>
+        <sampler type="stratified">
+            <integer name="sample_count" value="1"/>
+            <boolean name="jitter" value="false"/>
+        </sampler>
+        <film type="hdrfilm">
+            <integer name="width" value="16"/>
+            <integer name="height" value="16"/>
+            <rfilter type="box"/>
+        </film>
+    </sensor>
+    <emitter type="point" id="lamp">
+        <point name="position" x="0.5" y="0.8" z="2"/>
+        <rgb name="intensity" value="4, 4, 4"/>
+    </emitter>
+    <shape type="rectangle" id="quad">
+        <bsdf type="roughconductor" id="metal">
+            <texture type="checkerboard" name="alpha">
+                <float name="color0" value="0.1"/>
+                <float name="color1" value="0.4"/>
+            </texture>
+        </bsdf>
+    </shape>
+</scene>
