@@ -65,6 +65,9 @@ def classify_camera(mi, loaded: LoadedScene, departures: Departures) -> None:
     p.record_unused(departures, "sensor", why="the shared sensor rebuild does not carry it over")
     film, ufilm = base.film(), used.film()
     parts = [f"{film.class_name()} {'x'.join(map(str, _ints(film.size())))}"]
+    if film.class_name() != "HDRFilm":
+        departures.approximate("film", f"{film.class_name()} replaced by an RGBA hdrfilm in both renderers",
+                               "localshade compares linear RGB images")
     rf = film.rfilter().class_name()
     if rf != "BoxFilter":
         parts.append(f"rfilter {rf} replaced by box in both renderers (registration)")
@@ -113,6 +116,10 @@ def _classify_rest(mi, loaded: LoadedScene, model: LocalModel, departures: Depar
         if not departures.has(f"shape '{sid}'"):
             geo = "triangle mesh" if sh.is_mesh() else f"analytic {cls}"
             departures.exact(f"shape '{sid}'", geo)
+        for side, medium in (("interior", sh.interior_medium()), ("exterior", sh.exterior_medium())):
+            if medium is not None:
+                departures.approximate(f"shape '{sid}'", f"{side} medium {medium.class_name()} ignored",
+                                       "neither the local model nor Mitsuba's direct traces participating media")
         if not any(e.object.endswith(f"(shape '{sid}')") for e in departures.entries):
             map_bsdf(sh.bsdf(), shape_id=sid, scene_path=loaded.label, unsupported="mask", departures=departures)
 
