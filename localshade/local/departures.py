@@ -135,6 +135,20 @@ SAMPLING_ONLY: tuple[str, ...] = ("sampling_weight", "silhouette_sampling_weight
                                   "*.sampling_weight", "*.silhouette_sampling_weight")
 
 
+def traversed(obj) -> dict:
+    """``mi.traverse(obj)`` as a plain dict; a value Mitsuba cannot hand to Python (some plugins
+    expose parameters whose read fails) is kept as ``None``, so its key still counts."""
+    import mitsuba as mi
+    params = mi.traverse(obj)
+    out = {}
+    for key in params.keys():
+        try:
+            out[key] = params[key]
+        except Exception:
+            out[key] = None
+    return out
+
+
 class Params:
     """A plugin's traversed parameters (``mi.traverse``) that remember which keys were read.
 
@@ -158,8 +172,7 @@ class Params:
     def __init__(self, obj: Any = None, *, values: dict | None = None, prefix: str = "",
                  exclude: Iterable[str] = ()):
         if values is None:
-            import mitsuba as mi
-            values = dict(mi.traverse(obj)) if obj is not None else {}
+            values = traversed(obj) if obj is not None else {}
         self.values = dict(values)
         self.prefix = prefix
         self.exclude = tuple(exclude)

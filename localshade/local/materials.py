@@ -44,7 +44,7 @@ import math
 import numpy as np
 
 from localshade.errors import UnsupportedError
-from localshade.local.departures import Departures, Params
+from localshade.local.departures import Departures, Params, traversed
 from localshade.local.description import Material
 from localshade.local.traversal import as_rgb, as_scalar
 
@@ -191,8 +191,6 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
     None): ``bsdf '<id>' (shape '<shape>')`` for the mapping, ``bsdf '<id>'.<slot>`` for each slot,
     plus one departure per traversed parameter the mapping did not read.
     """
-    import mitsuba as mi
-
     dep = departures if departures is not None else Departures()
     label = bsdf_label(bsdf, shape_id)
     obj = f"bsdf '{label}' (shape '{shape_id}')"
@@ -201,7 +199,7 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
         return Material(kd=(0.0,) * 3, ks=(0.0,) * 3, exponent=1.0, mapping="no BSDF: black", bsdf="none")
     cls = bsdf.class_name()
     plugin = CLASS_TO_PLUGIN.get(cls, cls)
-    values = dict(mi.traverse(bsdf))
+    values = traversed(bsdf)
     if plugin == "BSDF":  # a Python BSDF plugin (e.g. localshade's phong): recognise it by its parameters
         plugin = _classify(values, "") or getattr(type(bsdf), "__name__", "BSDF")
     two_sided = False
