@@ -1,4 +1,4 @@
-"""The conformance corpus: every third-party scene and every probe through ``info``, ``render``,
+"""The conformance corpus: every third-party scene, every scene of ``mitsuba_scenes/`` and every probe through ``info``, ``render``,
 ``reference`` and ``ladder``, each with its outcome written down in :data:`TABLE`; and
 ``docs/scene-support.md`` checked against Mitsuba's plugin registry so that it cannot go stale.
 
@@ -68,6 +68,20 @@ TABLE: dict[str, tuple[tuple[str, ...], str, tuple[str, ...], str, bool]] = {
         "emitter 'light_0': constant environment as an unoccluded ambient term",), "", False),
     "mitsuba_data_tests/tests/scenes/texture_interp/test_texture_interp_direct.xml": ((), "exact", (), "", True),
     "mitsuba_data_tests/tests/scenes/various_emitters/test_various_emitters_ptracer.xml": ((), "refused", ("Projector",), "", False),
+    # ---- the project's own scenes (mitsuba_scenes/) ----
+    "mitsuba_scenes/ambient_occlusion.xml": ((), "approximate", (
+        "emitter 'sky': constant environment as an unoccluded ambient term",), "", False),
+    "mitsuba_scenes/area_room.xml": ((), "approximate", ("emitter 'ceiling_light'",), "", False),
+    "mitsuba_scenes/attenuation.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/coloured_lights.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/corrugated.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/glossy_sphere.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/grazing_plane.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/lambert_sphere.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/lambert_sphere_analytic.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/spot_cone_flaps.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/t_junction.xml": ((), "exact", (), "", True),
+    "mitsuba_scenes/tessellated_sphere.xml": ((), "exact", (), "", True),
     # ---- probes (tests/data/probes) ----
     "probes/phong_quad.xml": ((), "exact", (), "", False),
     "probes/empty_view.xml": ((), "vacuous", (), "", False),
@@ -85,7 +99,11 @@ SHARED = Path(os.environ.get("LOCALSHADE_SHARED_SCENES", ROOT.parent / "shared" 
 
 
 def _path(name: str) -> Path:
-    return PROBES / name.removeprefix("probes/") if name.startswith("probes/") else SHARED / name
+    if name.startswith("probes/"):
+        return PROBES / name.removeprefix("probes/")
+    if name.startswith("mitsuba_scenes/"):
+        return ROOT / name
+    return SHARED / name
 
 
 def _params():
@@ -118,6 +136,7 @@ def test_table_covers_the_corpus():
         pytest.skip(f"third-party scenes not found at {SHARED}")
     found = {str(p.relative_to(SHARED)) for p in SHARED.rglob("*.xml")}
     found |= {f"probes/{p.name}" for p in PROBES.glob("*.xml")}
+    found |= {f"mitsuba_scenes/{p.name}" for p in (ROOT / "mitsuba_scenes").glob("*.xml")}
     assert found == set(TABLE), f"missing rows: {sorted(found - set(TABLE))}; stale rows: {sorted(set(TABLE) - found)}"
 
 
