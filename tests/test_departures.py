@@ -46,6 +46,11 @@ def test_departures_round_trip_dedupe_and_status():
     assert len(d.entries) == 2 and d.status("bsdf 'm'") == "approximate" and d.status("sensor") == "exact"
     back = Departures.from_json(d.to_json())
     assert back.entries == d.entries and back.lines() == d.lines()
+    # an object is exact only while nothing about it departs
+    d.exact("film", "HDRFilm 16x16")
+    d.approximate("film", "crop window not honoured")
+    d.exact("film", "HDRFilm 16x16 again")
+    assert [e.status for e in d.entries if e.object == "film"] == ["approximate"]
 
 
 # ---- BSDFs and slots -------------------------------------------------------------------------

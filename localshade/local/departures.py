@@ -61,9 +61,18 @@ class Departures:
     entries: list[Classification] = field(default_factory=list)
 
     def _add(self, entry: Classification) -> None:
-        # a BSDF shared by several shapes classifies its slots once
-        if entry not in self.entries:
-            self.entries.append(entry)
+        """Append ``entry``: once (a BSDF shared by several shapes classifies its slots once), and
+        an object is *exact* only while nothing about it departs — a departure replaces the
+        object's exact record, and an exact record after a departure is dropped."""
+        if entry in self.entries:
+            return
+        same = [e for e in self.entries if e.object == entry.object]
+        if entry.status == "exact":
+            if any(e.status != "exact" for e in same):
+                return
+        else:
+            self.entries = [e for e in self.entries if not (e.object == entry.object and e.status == "exact")]
+        self.entries.append(entry)
 
     def exact(self, obj: str, detail: str = "exact") -> None:
         self._add(Classification(obj, "exact", detail))

@@ -85,7 +85,7 @@ def classify_camera(mi, loaded: LoadedScene, departures: Departures) -> None:
         else:
             departures.approximate("film", f"crop window {cw}x{ch}+{ox}+{oy} of {w}x{h} not honoured: the whole "
                                            f"view is rendered at {ufilm.crop_size()[0]}x{ufilm.crop_size()[1]}",
-                                   "the shared sensor rebuild drops the crop (both renderers alike)")
+                                   "the shared sensor rebuild drops the crop, in both renderers alike")
     departures.exact("film", "; ".join(parts))
     sampler = base.sampler()
     departures.exact("sampler", f"{sampler.class_name()} shared by both renderers at {loaded.spp} spp")
