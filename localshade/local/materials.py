@@ -306,7 +306,11 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
         base, base_t = slots.per_hit("base_color", (0.5,) * 3)
         kd_tex = bsdf if base_t else None
         metallic = slots.constant("metallic", 0.0, scalar=True)
-        specular = slots.constant("specular", 0.5, scalar=True)
+        if "eta" in params:   # principled takes its F0 from eta when given: specular = F0(η)/0.08
+            eta = slots.constant("eta", 1.5, scalar=True)
+            specular = f0_dielectric(eta) / 0.08
+        else:
+            specular = slots.constant("specular", 0.5, scalar=True)
         rough = slots.constant("roughness", 0.5, scalar=True)
         if base_t and metallic != 0.0:
             approx.append(("textured base_color with metallic > 0: Kd per hit, Ks from the constant default",
@@ -331,8 +335,6 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
         for name, owner in (("clearcoat_gloss", "clearcoat"), ("sheen_tint", "sheen")):
             if params.keys_under(name):
                 params.consume(name)  # irrelevant unless its lobe is on, which is named above
-        if "eta" in params:
-            params.get("eta")
         how = (f"Kd = base_color·(1−metallic), Ks = lerp(0.08·specular, base_color, metallic), "
                f"n = 2/α²−2 = {n:.1f} (α = roughness² = {rough * rough:g}); approximate")
     for name, val in (("Kd", kd), ("Ks", ks)):
