@@ -137,6 +137,10 @@ def records_from_attribute(text: str | None) -> list[dict]:
     return [d for d in data if isinstance(d, dict)]
 
 
+#: the warning a path-traced reference carries into its EXR and every comparison against it
+PATH_WARNING = "reference integrator 'path' includes indirect light no local model produces: never exact"
+
+
 # ---- consumed-key bookkeeping -----------------------------------------------------------------
 
 #: Traversed keys that change how Mitsuba samples, not the expected image (glob patterns).

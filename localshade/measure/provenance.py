@@ -8,15 +8,12 @@ import json
 import numpy as np
 
 from localshade.io.frame import RGB, Frame
-
-#: the warning every comparison against a path-traced reference carries
-PATH_WARNING = "reference integrator 'path' includes indirect light no local model produces: never exact"
+from localshade.local.departures import PATH_WARNING, records_from_attribute
 
 
 def departure_records(test: Frame) -> list[dict]:
     """The departure records a local render stored in its ``departures`` attribute (non-exact and
     exact alike); [] for a frame without one (a reference, an older file)."""
-    from localshade.local.departures import records_from_attribute
     return records_from_attribute(test.attributes.get("departures"))
 
 

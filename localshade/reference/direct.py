@@ -29,6 +29,7 @@ import numpy as np
 
 from localshade.errors import InputError
 from localshade.io.frame import Frame
+from localshade.local.departures import PATH_WARNING
 from localshade.local.render import provenance, render_frame
 from localshade.local.scene_import import light_source_id
 from localshade.scene.loading import LoadedScene, load_scene
@@ -147,10 +148,6 @@ def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution
     if w:
         frame.attributes["warnings"] = json.dumps(w)
     return frame
-
-
-#: the warning a path-traced reference carries into every comparison against it
-PATH_WARNING = "reference integrator 'path' includes indirect light no local model produces: never exact"
 
 
 def reference_warnings(integrator: str) -> list[str]:
