@@ -23,10 +23,13 @@ runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) f
 
 import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
+import json  # noqa: E402
+
 import numpy as np
 
 from localshade.errors import InputError
 from localshade.io.frame import Frame
+from localshade.local.departures import PATH_WARNING
 from localshade.local.render import provenance, render_frame
 from localshade.local.scene_import import light_source_id
 from localshade.scene.loading import LoadedScene, load_scene
@@ -140,4 +143,13 @@ def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution
     frame.attributes.update(provenance(loaded, seed=seed, renderer=f"mitsuba:{integrator}",
                                        settings={"integrator": integrator, "mode": "per_light" if per_light else "joint",
                                                  "max_depth": max_depth if integrator == "path" else 2}))
+    frame.attributes["integrator"] = integrator
+    w = reference_warnings(integrator)
+    if w:
+        frame.attributes["warnings"] = json.dumps(w)
     return frame
+
+
+def reference_warnings(integrator: str) -> list[str]:
+    """What makes a reference rendered with ``integrator`` weaker than it looks, one line each."""
+    return [PATH_WARNING] if integrator == "path" else []
