@@ -31,8 +31,6 @@ ROOT = Path(__file__).resolve().parents[1]
 PROBES = Path(__file__).resolve().parent / "data" / "probes"
 DOC = ROOT / "docs" / "scene-support.md"
 
-B = "B: "  # rows whose outcome depends on the geometry/light fixes of issue #10 (branch trust-geometry)
-
 #: scene (relative to ../shared/scenes, or ``probes/<name>``) → (options, outcome, substrings, xfail reason, slow)
 TABLE: dict[str, tuple[tuple[str, ...], str, tuple[str, ...], str, bool]] = {
     # ---- third-party scenes ----
@@ -57,7 +55,7 @@ TABLE: dict[str, tuple[tuple[str, ...], str, tuple[str, ...], str, bool]] = {
         "smooth conductor: delta lobe mapped to n = 10000"), "", True),
     "mitsuba_data_tests/tests/scenes/floating_sphere/test_directional_direct.xml": ((), "exact", (), "", True),
     "mitsuba_data_tests/tests/scenes/instancing/test_instancing_path.xml": (
-        (), "exact", (), B + "instances shade with the shapegroup's own materials", True),
+        (), "exact", (), "", True),
     "mitsuba_data_tests/tests/scenes/mesh_attributes/test_mesh_attributes_1_face_direct.xml": (
         (), "refused", ("blendbsdf",), "", False),
     "mitsuba_data_tests/tests/scenes/mesh_attributes/test_mesh_attributes_3_face_direct.xml": ((), "exact", (), "", False),
@@ -91,8 +89,16 @@ TABLE: dict[str, tuple[tuple[str, ...], str, tuple[str, ...], str, bool]] = {
     "probes/textured_roughness.xml": ((), "approximate", ("bsdf 'metal'.alpha: texture replaced by its mean (0.25",),
                                       "", False),
     "probes/unknown_parameter.xml": ((), "refused", ("unreferenced property",), "", False),
-    "probes/textured_phong.xml": ((), "exact", (), B + "textured phong Ks and n evaluated per hit by the integrator", False),
-    "probes/crop_window.xml": ((), "exact", (), B + "the film crop window honoured by both renderers", False),
+    "probes/textured_phong.xml": ((), "exact", (), "", False),
+    # ---- probes of the geometry and light fixes (mitsuba_scenes/probes) ----
+    "mitsuba_scenes/probes/instanced_group.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/probes/projector_spot.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/probes/crop_window.xml": ((), "exact", (), "", False),
+    "probes/crop_window_small.xml": ((), "exact", (), "", False),
+    "mitsuba_scenes/probes/quad_light_obj.xml": ((), "approximate", ("area light",), "", False),
+    "mitsuba_scenes/probes/quad_light_rectangle.xml": ((), "approximate", ("area light",), "", False),
+    "mitsuba_scenes/probes/sphere_light.xml": ((), "approximate", ("π",), "", False),
+    "mitsuba_scenes/probes/nan_light.xml": ((), "refused", ("nan",), "", False),
 }
 
 SHARED = Path(os.environ.get("LOCALSHADE_SHARED_SCENES", ROOT.parent / "shared" / "scenes"))
@@ -137,6 +143,7 @@ def test_table_covers_the_corpus():
     found = {str(p.relative_to(SHARED)) for p in SHARED.rglob("*.xml")}
     found |= {f"probes/{p.name}" for p in PROBES.glob("*.xml")}
     found |= {f"mitsuba_scenes/{p.name}" for p in (ROOT / "mitsuba_scenes").glob("*.xml")}
+    found |= {f"mitsuba_scenes/probes/{p.name}" for p in (ROOT / "mitsuba_scenes" / "probes").glob("*.xml")}
     assert found == set(TABLE), f"missing rows: {sorted(found - set(TABLE))}; stale rows: {sorted(set(TABLE) - found)}"
 
 
@@ -145,7 +152,7 @@ def test_conformance(mi, tmp_path, capsys, name, opts, outcome, subs):
     scene = _path(name)
     if not scene.is_file():
         pytest.skip(f"{scene} not found (third-party scenes are read from ../shared/scenes)")
-    size = () if name.startswith("probes/") else ("--resolution", "16x16", "--spp", "1")
+    size = () if "probes/" in name else ("--resolution", "16x16", "--spp", "1")
     rc_info, out_info, err_info = _run(capsys, "info", scene, *(opts or ("--unsupported", "error")))
     rc_r, _, err_r = _run(capsys, "render", scene, "-o", tmp_path / "l.exr", *size, *opts)
     rc_ref, _, err_ref = _run(capsys, "reference", scene, "-o", tmp_path / "r.exr", *size)

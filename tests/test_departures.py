@@ -109,7 +109,7 @@ def test_scene_objects_are_all_classified(mi):
     from localshade.local.config import PHYSICAL
     from localshade.local.scene_import import import_scene
     from localshade.scene.loading import load_scene
-    dep = import_scene(load_scene(PROBES / "crop_window.xml"), PHYSICAL).departures
+    dep = import_scene(load_scene(PROBES / "crop_window_small.xml"), PHYSICAL).departures
     objs = {e.object for e in dep.entries}
     assert {"sensor", "film", "sampler", "integrator", "emitter 'lamp'", "shape 'quad'", "bsdf 'm' (shape 'quad')"} <= objs
     # the crop window: honoured (exact, said so) or named — never silent

@@ -121,7 +121,9 @@ def import_lights(mi, loaded: LoadedScene, model: LocalModel, departures: Depart
             _check_light_value(label, eid, "radiance", L)
             ambient += math.pi * np.array(L)
             sources.append(f"constant '{eid}': Ia = π·L = {tuple(round(math.pi * x, 6) for x in L)}")
-            departures.exact(f"emitter '{eid}'", "constant environment: ambient Ia = π·L")
+            # exact only where nothing occludes the sky: Mitsuba's direct integrator shadows it
+            departures.approximate(f"emitter '{eid}'", "constant environment as an unoccluded ambient term Ia = π·L",
+                                   "the local ambient term has no occlusion")
         elif cls == "EnvironmentMapEmitter":
             L = _envmap_mean(params)
             _check_light_value(label, eid, "radiance", L)

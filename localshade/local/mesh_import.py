@@ -106,7 +106,8 @@ def scene_shapes(mi, scene):
 def _map_material(sh, sid, label, unsupported, departures):
     """The shape's BSDF → local material (one call site, so the ``departures=`` keyword of
     :func:`~localshade.local.materials.map_bsdf` is passed in one place)."""
-    return map_bsdf(sh.bsdf(), shape_id=sid, scene_path=label, unsupported=unsupported)
+    return map_bsdf(sh.bsdf(), shape_id=sid, scene_path=label, unsupported=unsupported,
+                    departures=departures)
 
 
 def _instance_tables(mi, instances):
