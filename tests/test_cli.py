@@ -47,7 +47,7 @@ def test_render_writes_layers(tmp_path, scene, capsys, mi):
     assert run_cli("render", scene, "-o", out, "--spp", 2, "--model", "textbook", "--per-light") == 0
     from localshade.io.exr import read_exr
     f = read_exr(out)
-    for c in ("R", "G", "B", "A", "ambient.R", "diffuse.G", "specular.B", "albedo.R", "N.X", "P.Z", "depth.Z",
+    for c in ("R", "G", "B", "A", "ambient.R", "diffuse.G", "specular.B", "albedo.R", "N.X", "P.Z", "Z",
               "light_bulb.R"):
         assert c in f.channels, c
     assert f.size == (24, 16)

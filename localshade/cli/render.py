@@ -15,6 +15,9 @@ def add_arguments(p):
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override any local-model setting, e.g. attenuation.key=1,0.1,0.01 (repeatable)")
     p.add_argument("--per-light", action="store_true", help="also write one light_<id> layer per light")
+    p.add_argument("--cryptomatte", action="store_true",
+                   help="also write Cryptomatte 1.2 ID mattes: CryptoObject (shape ids) and CryptoMaterial "
+                        "(BSDF ids), 3 layers = 6 ranks each (docs/exr-layers.md)")
 
 
 def build_model(args):
@@ -40,7 +43,7 @@ def run(args) -> int:
     frame = render_local(args.scene, model, spp=args.spp, seed=args.seed,
                          resolution=parse_resolution(args.resolution), per_light=args.per_light,
                          unsupported=args.unsupported, progress=progress_enabled(args),
-                         params=scene_params(args.param))
+                         params=scene_params(args.param), cryptomatte=args.cryptomatte)
     write_exr(out, frame, compression=args.compression)
     w, h = frame.size
     print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, layers: "

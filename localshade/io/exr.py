@@ -40,6 +40,30 @@ def _attr_value(v):
     return json.dumps(v, sort_keys=True, default=str)
 
 
+#: OpenEXR standard attributes written under their own names (not ``localshade:``-prefixed)
+MATRIX_ATTRS = ("worldToCamera", "worldToNDC")
+#: prefixes of other programs' conventions, kept as they are (Cryptomatte 1.2.0 metadata)
+FOREIGN_PREFIXES = ("cryptomatte/",)
+
+
+def header_attribute(key: str, value):
+    """(header name, value) of one Frame attribute, as written to the EXR header.
+
+    ``worldToCamera`` / ``worldToNDC`` are OpenEXR standard attributes of type M44f (a 4×4
+    float32 matrix, Imath's row-vector convention); ``cryptomatte/<key>/…`` are Cryptomatte's
+    own names.  Everything else is provenance, a string or number under ``localshade:<key>``
+    unless the key already names its owner with a colon.
+    """
+    if key in MATRIX_ATTRS:
+        m = np.asarray(value, dtype=np.float32)
+        if m.shape != (4, 4) or not np.all(np.isfinite(m)):
+            raise ValueError(f"{key} must be a finite 4x4 matrix, got shape {m.shape}")
+        return key, np.ascontiguousarray(m)
+    if key.startswith(FOREIGN_PREFIXES) or ":" in key:
+        return key, _attr_value(value)
+    return f"localshade:{key}", _attr_value(value)
+
+
 def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip",
               half: bool = False) -> None:
     """Write ``frame`` to ``path`` atomically (temporary file, then rename).
@@ -57,8 +81,8 @@ def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip"
         "chromaticities": REC709_D65,
     }
     for k, v in frame.attributes.items():
-        key = k if ":" in k else f"localshade:{k}"
-        header[key] = _attr_value(v)
+        key, value = header_attribute(k, v)
+        header[key] = value
     dtype = np.float16 if half else np.float32
     channels = {k: np.ascontiguousarray(v, dtype=dtype) for k, v in frame.channels.items()}
     with atomic.atomic_path(path) as tmp:

@@ -165,7 +165,7 @@ def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict)
         "versions": json.dumps(versions(), sort_keys=True),
         "settings": json.dumps(settings, sort_keys=True, default=str),
         "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "units": "radiance W m^-2 sr^-1 per RGB channel (linear Rec.709); depth.Z = ray distance in scene units",
+        "units": "radiance W m^-2 sr^-1 per RGB channel (linear Rec.709); Z = camera-space depth in scene units",
     }
 
 
@@ -181,12 +181,15 @@ def make_local_integrator(model: LocalModel, *, per_light: bool = False, unsuppo
 
 def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int = 0, resolution=None,
                  per_light: bool = False, unsupported: str = "error", progress: bool = False,
-                 loaded: LoadedScene | None = None, params: dict | None = None) -> Frame:
+                 loaded: LoadedScene | None = None, params: dict | None = None,
+                 cryptomatte: bool = False) -> Frame:
     """Render ``scene`` (path, dict or :class:`LoadedScene`) with the local model.
 
-    Returns a Frame with the beauty, the ``ambient/diffuse/specular/emission`` layers (they sum
-    to the beauty), ``albedo``, ``N``, ``P``, ``depth``, ``mask`` and, with ``per_light``, one
-    ``light_<id>`` layer per light, plus provenance attributes.
+    Returns a Frame with the beauty (``A`` = coverage), the ``ambient/diffuse/specular/emission``
+    layers (they sum to the beauty), ``albedo``, ``N`` (unit length), ``P``, ``Z`` (camera-space
+    depth), ``mask`` and, with ``per_light``, one ``light_<id>`` layer per light; with
+    ``cryptomatte``, ``CryptoObject00…02`` and ``CryptoMaterial00…02`` ID mattes; plus provenance
+    and the ``worldToCamera`` / ``worldToNDC`` attributes.  The contract is ``docs/exr-layers.md``.
     """
     from localshade.local.scene_import import import_scene
     if loaded is None:
@@ -204,7 +207,37 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
                                        settings={"model": model.to_dict(), "per_light": per_light,
                                                  "unsupported": unsupported}))
     frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
+    _compositing_layers(frame, loaded, seed=seed, per_light=per_light, cryptomatte=cryptomatte)
     return frame
+
+
+def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_light: bool,
+                        cryptomatte: bool) -> None:
+    """Turn the film-averaged data layers into what compositors read (``docs/exr-layers.md``).
+
+    From the render's own camera samples (:func:`localshade.local.primary.primary_samples`,
+    registered sample for sample, checked against the integrator's averaged ray length):
+    ``A`` = fraction of samples that hit a surface; ``Z`` = nearest camera-space depth
+    (:data:`~localshade.local.primary.BACKGROUND_DEPTH` where none hit) replacing ``depth.Z``;
+    ``N`` renormalised to unit length; ``P`` the mean over the hitting samples; the camera
+    matrices; and, on request, Cryptomatte object and material layers.
+    """
+    from localshade.io import cryptomatte as crypto
+    from localshade.local import primary
+    ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
+                                 seed_stride=PASS_SEED_STRIDE)
+    primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
+    primary.finish_frame(frame, ps, loaded.sensor)
+    if per_light and any(name.startswith("light_") for name in frame.channels):
+        frame.attributes["layers_sum"] += "; R,G,B = ambient + emission + sum of light_* (diffuse + specular per light)"
+    if cryptomatte:
+        w, h = loaded.resolution
+        for typename, names, (pix, idx, count) in ((crypto.OBJECT, ps.object_names, ps.objects),
+                                                   (crypto.MATERIAL, ps.material_names, ps.materials)):
+            channels, attrs = crypto.encode(typename, names, pix, idx, count, width=w, height=h,
+                                            total_weight=ps.spp)
+            frame.channels.update(channels)
+            frame.attributes.update(attrs)
 
 
 def _drop_empty_emission(frame: Frame) -> None:

@@ -1,0 +1,269 @@
+"""Primary visibility per sample: coverage, nearest depth and object/material ids of every pixel.
+
+A local render's film averages its AOVs over a pixel's samples, which is right for radiance but
+not for data a compositor reads: the fraction of samples that hit (``A``), the nearest depth
+(``Z``) and which objects a pixel shows (Cryptomatte).  :func:`primary_samples` recomputes the
+camera rays of a render *sample for sample* — the same sensor, sampler, seed and pass schedule as
+:func:`localshade.local.render.render_frame`, the ray generation of Mitsuba's
+``SamplingIntegrator::render`` / ``render_sample`` (pixel ``i // spp``, then ``next_2d`` for the
+position, an aperture sample where the sensor needs one, a time sample where the shutter is
+open) and the same ``scene.ray_intersect(..., coherent=True)`` — and keeps, per pixel, what the
+film cannot average:
+
+* ``hits``: number of samples that hit a shape (coverage = ``hits / spp``);
+* ``z_near``: the smallest camera-space depth of a hitting sample (OpenEXR's ``Z``: the
+  z-coordinate in camera space, the distance to the plane through the point, not to the point;
+  ``inf`` where nothing was hit);
+* ``objects`` / ``materials``: sparse sample counts per (pixel, shape) and (pixel, BSDF).
+
+The test suite checks the registration: the mean ray length of the hitting samples equals the
+integrator's own (film-averaged) ``depth.Z`` to float rounding.
+
+Only primary rays are traced (no shading): it costs a fraction of the local render.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from localshade.scene.loading import LoadedScene
+
+
+@dataclass
+class PrimarySamples:
+    """Per-pixel statistics of a render's camera samples (box filter: every sample weighs 1)."""
+
+    width: int
+    height: int
+    spp: int
+    #: samples that hit a shape, per pixel (H×W int64)
+    hits: np.ndarray
+    #: nearest camera-space z of a hitting sample (H×W float32, ``inf`` where none hit)
+    z_near: np.ndarray
+    #: ray length ``t`` summed over hitting samples (H×W float64; the registration check)
+    t_sum: np.ndarray
+    #: shape names in ``scene.shapes()`` order, and the BSDF name of each shape
+    object_names: list[str]
+    material_names: list[str]
+    #: index into ``material_names`` for every shape
+    shape_material: np.ndarray
+    #: sparse counts: (pixel index, shape index, samples) and (pixel index, material index, samples)
+    objects: tuple[np.ndarray, np.ndarray, np.ndarray]
+    materials: tuple[np.ndarray, np.ndarray, np.ndarray]
+
+    @property
+    def coverage(self) -> np.ndarray:
+        """Fraction of the pixel's samples that hit a shape, H×W float32."""
+        return (self.hits / float(self.spp)).astype(np.float32)
+
+
+def shape_names(scene) -> tuple[list[str], list[str], np.ndarray]:
+    """Object names (shape ids), material names (BSDF ids) and the material index per shape.
+
+    Unnamed shapes are ``shape<i>`` (as :mod:`~localshade.local.mesh_import` names them); an
+    unnamed BSDF is ``<shape name>.bsdf`` (a BSDF nested in one shape belongs to it alone), and
+    shapes that reference one named BSDF share its name, so they share a material matte.
+    """
+    objects, materials, index = [], [], []
+    for i, sh in enumerate(scene.shapes()):
+        name = sh.id() or f"shape{i}"
+        objects.append(name)
+        bsdf = sh.bsdf()
+        bid = (bsdf.id() if bsdf is not None else "") or f"{name}.bsdf"
+        if bid not in materials:
+            materials.append(bid)
+        index.append(materials.index(bid))
+    return objects, materials, np.asarray(index, dtype=np.int64)
+
+
+def world_to_camera(sensor) -> np.ndarray:
+    """The 4×4 world → camera matrix (column vectors) in OpenEXR's / RenderMan's camera space.
+
+    OpenEXR's ``worldToCamera`` standard attribute: left-handed, +x right, +y up, +z the viewing
+    direction.  Mitsuba's camera frame has +x to the *left* (``look_at`` builds
+    ``[left, up, dir]``), so its x axis is negated.
+    """
+    to_world = np.array(sensor.world_transform().matrix, dtype=np.float64).reshape(-1, 4, 4)[0]
+    return np.diag([-1.0, 1.0, 1.0, 1.0]) @ np.linalg.inv(to_world)
+
+
+def camera_to_ndc(sensor) -> np.ndarray:
+    """The 4×4 camera → NDC projection (column vectors; divide by w) of a Mitsuba sensor.
+
+    NDC as OpenEXR's ``worldToNDC`` (and RenderMan): (0, 0) is the top-left and (1, 1) the
+    bottom-right corner of the display window, +y down; NDC z is 0 at the near and 1 at the far
+    clip plane.  Read off Mitsuba's own rays (central aperture sample) at three film positions,
+    so field of view, aspect ratio and principal-point offsets are Mitsuba's.
+    """
+    import mitsuba as mi
+    cam = world_to_camera(sensor)
+    pts = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75)]
+    rows = []
+    for u, v in pts:
+        ray, _ = sensor.sample_ray(0.0, 0.0, mi.Point2f(u, v), mi.Point2f(0.5, 0.5))
+        o = np.array([ray.o.x[0], ray.o.y[0], ray.o.z[0], 1.0])
+        d = np.array([ray.d.x[0], ray.d.y[0], ray.d.z[0], 0.0])
+        rows.append(((cam @ o)[:3], (cam @ d)[:3]))
+    params = mi.traverse(sensor)
+    near = float(params["near_clip"]) if "near_clip" in params else 1e-2
+    far = float(params["far_clip"]) if "far_clip" in params else 1e4
+    zs = (far / (far - near), -near * far / (far - near))        # z_ndc = a + b / z_cam
+    perspective = "Orthographic" not in sensor.class_name()
+    # u = ku * s + cu, v = kv * r + cv, with s = x/z, r = y/z (perspective) or s = x, r = y
+    if perspective:
+        s = [d[0] / d[2] for _, d in rows]
+        r = [d[1] / d[2] for _, d in rows]
+    else:
+        s = [o[0] for o, _ in rows]
+        r = [o[1] for o, _ in rows]
+    ku = (pts[1][0] - pts[0][0]) / (s[1] - s[0])
+    cu = pts[0][0] - ku * s[0]
+    kv = (pts[2][1] - pts[0][1]) / (r[2] - r[0])
+    cv = pts[0][1] - kv * r[0]
+    if perspective:
+        return np.array([[ku, 0, cu, 0], [0, kv, cv, 0], [0, 0, zs[0], zs[1]], [0, 0, 1, 0]], dtype=np.float64)
+    # orthographic: w = 1; NDC z linear in camera z between the clip planes
+    return np.array([[ku, 0, 0, cu], [0, kv, 0, cv], [0, 0, 1 / (far - near), -near / (far - near)],
+                     [0, 0, 0, 1]], dtype=np.float64)
+
+
+def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row):
+    """One pass of ``spp`` samples per pixel: shape index (-1 = miss), camera z and t per sample."""
+    import drjit as dr
+    import mitsuba as mi
+    sensor = loaded.sensor
+    film = sensor.film()
+    sampler = sensor.sampler().clone()
+    size = film.crop_size()
+    width, height = int(size[0]), int(size[1])
+    n = width * height * spp
+    sampler.set_sample_count(spp)
+    sampler.set_samples_per_wavefront(spp)
+    sampler.seed(seed, n)
+
+    # ---- Sample positions and camera rays (as SamplingIntegrator::render / render_sample) ----
+    idx = dr.arange(mi.UInt32, n)
+    if spp > 1:
+        idx //= dr.opaque(mi.UInt32, spp)
+    row = idx // width
+    pixel = mi.Vector2u(idx - row * width, row) + mi.Vector2u(film.crop_offset())
+    scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
+    offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+    sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
+    aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+    time = mi.Float(sensor.shutter_open())
+    if sensor.shutter_open_time() > 0.0:
+        time += sampler.next_1d(True) * sensor.shutter_open_time()
+    ray, _ = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+
+    # ---- Primary visibility (the integrator's call: coherent, all flags) ----
+    si = loaded.scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=True)
+    hit = si.is_valid()
+    reg = dr.reinterpret_array(mi.UInt32, si.shape)
+    shape = dr.select(hit, mi.Int32(dr.gather(mi.UInt32, lookup, reg, hit)), -1)
+    a, b, c, d = (float(x) for x in cam_z_row)
+    z = dr.select(hit, a * si.p.x + b * si.p.y + c * si.p.z + d, dr.inf)
+    t = dr.select(hit, si.t, 0.0)
+    dr.eval(shape, z, t)
+    return (np.array(shape, dtype=np.int64).reshape(height * width, spp),
+            np.array(z, dtype=np.float32).reshape(height * width, spp),
+            np.array(t, dtype=np.float64).reshape(height * width, spp))
+
+
+def _merge(parts: list[tuple[np.ndarray, np.ndarray]], n_ids: int):
+    """Sum sparse (key, count) parts; return (pixel, id, count) sorted by pixel then id."""
+    keys = np.concatenate([k for k, _ in parts]) if parts else np.zeros(0, np.int64)
+    counts = np.concatenate([c for _, c in parts]) if parts else np.zeros(0, np.int64)
+    uniq, inv = np.unique(keys, return_inverse=True)
+    total = np.bincount(inv, weights=counts, minlength=len(uniq)).astype(np.int64)
+    n = max(n_ids, 1)
+    return uniq // n, uniq % n, total
+
+
+def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed_stride: int) -> PrimarySamples:
+    """Trace the camera samples of a render of ``loaded``: pass ``i`` has ``schedule[i]`` samples
+    per pixel and seed ``seed + i·seed_stride`` (:func:`localshade.local.render.pass_schedule`
+    and ``PASS_SEED_STRIDE``; passed in, since that module calls this one).  See the module
+    docstring.
+    """
+    import drjit as dr
+    import mitsuba as mi
+
+    scene = loaded.scene
+    objects, materials, shape_mat = shape_names(scene)
+    reg_ids = [int(np.array(dr.reinterpret_array(mi.UInt32, mi.ShapePtr(sh)))[0]) for sh in scene.shapes()]
+    table = np.zeros(max(reg_ids) + 1 if reg_ids else 1, dtype=np.uint32)
+    for i, r in enumerate(reg_ids):
+        table[r] = i
+    lookup = mi.UInt32(table)
+    cam_z_row = world_to_camera(loaded.sensor)[2]
+    w, h = loaded.resolution
+    npix = w * h
+    hits = np.zeros(npix, np.int64)
+    z_near = np.full(npix, np.inf, np.float32)
+    t_sum = np.zeros(npix, np.float64)
+    obj_parts, mat_parts = [], []
+    n_obj, n_mat = max(len(objects), 1), max(len(materials), 1)
+    for i, spp in enumerate(schedule):
+        shape, z, t = _pass_samples(loaded, seed=seed + i * seed_stride, spp=spp,
+                                    lookup=lookup, cam_z_row=cam_z_row)
+        hit = shape >= 0
+        hits += hit.sum(axis=1)
+        z_near = np.minimum(z_near, z.min(axis=1))
+        t_sum += t.sum(axis=1)
+        pix = np.broadcast_to(np.arange(npix, dtype=np.int64)[:, None], shape.shape)[hit]
+        sid = shape[hit]
+        for parts, ids, n in ((obj_parts, sid, n_obj), (mat_parts, shape_mat[sid] if len(sid) else sid, n_mat)):
+            k, c = np.unique(pix * n + ids, return_counts=True)
+            parts.append((k, c))
+    total = sum(schedule)
+    return PrimarySamples(width=w, height=h, spp=total, hits=hits.reshape(h, w),
+                          z_near=z_near.reshape(h, w), t_sum=t_sum.reshape(h, w),
+                          object_names=objects, material_names=materials, shape_material=shape_mat,
+                          objects=_merge(obj_parts, n_obj), materials=_merge(mat_parts, n_mat))
+
+
+#: ``Z`` where no sample of the pixel hit a surface: Blender Cycles' value for its depth pass
+#: (``film_get_pass_pixel_depth``: no hit → 1e10), far beyond any scene, finite so that filters
+#: and merges stay finite (``inf`` would turn a blur into NaN)
+BACKGROUND_DEPTH = 1e10
+
+
+def check_registered(ps: PrimarySamples, depth_t: np.ndarray, *, label: str = "<scene>") -> None:
+    """Refuse to use ``ps`` unless its samples are the render's: the mean ray length of the
+    hitting samples (0 for a miss) must equal the integrator's film-averaged ``depth.Z``."""
+    mine = ps.t_sum / ps.spp
+    scale = max(float(np.max(np.abs(depth_t), initial=0.0)), 1.0)
+    err = float(np.max(np.abs(mine - depth_t), initial=0.0))
+    if not err <= 1e-5 * scale:
+        raise RuntimeError(f"{label}: the primary-visibility pass does not reproduce the render's samples "
+                           f"(max |mean t - depth| = {err:.3g}); coverage, Z and mattes would be wrong")
+
+
+def finish_frame(frame, ps: PrimarySamples, sensor) -> None:
+    """Replace the film-averaged ``A``, ``N``, ``P`` by compositing values and add ``Z`` and the
+    camera matrices (see ``docs/exr-layers.md``)."""
+    cov = ps.coverage
+    frame.channels["A"] = cov
+    covered = ps.hits > 0
+    if all(f"N.{c}" in frame.channels for c in "XYZ"):
+        n = np.stack([frame.channels[f"N.{c}"].astype(np.float64) for c in "XYZ"], axis=-1)
+        length = np.linalg.norm(n, axis=-1, keepdims=True)
+        n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
+        for i, c in enumerate("XYZ"):
+            frame.channels[f"N.{c}"] = n[..., i].astype(np.float32)
+    if all(f"P.{c}" in frame.channels for c in "XYZ"):
+        for c in "XYZ":
+            p = frame.channels[f"P.{c}"].astype(np.float64) * ps.spp
+            frame.channels[f"P.{c}"] = np.divide(p, ps.hits, out=np.zeros_like(p), where=covered).astype(np.float32)
+    frame.channels["Z"] = np.where(covered, ps.z_near, np.float32(BACKGROUND_DEPTH)).astype(np.float32)
+    cam = world_to_camera(sensor)
+    ndc = camera_to_ndc(sensor) @ cam
+    # Imath's M44f multiplies row vectors (p' = p·M): the transpose of the column-vector matrix
+    frame.attributes["worldToCamera"] = cam.T.astype(np.float32).tolist()
+    frame.attributes["worldToNDC"] = ndc.T.astype(np.float32).tolist()
+    frame.attributes["alpha"] = ("A = fraction of the pixel's samples that hit a surface (0 where only the "
+                                 "environment is seen; its radiance stays in R,G,B and emission)")
+    frame.attributes["depth"] = (f"Z = nearest camera-space z of the pixel's hitting samples (scene units); "
+                                 f"{BACKGROUND_DEPTH:g} where none hit")
