@@ -155,6 +155,10 @@ def test_film_bypass_is_bit_identical_to_mitsubas_film(mi):
         names = ["R", "G", "B", "A"] + via_film.aov_names()
         via_film.render_channels = None            # render_frame: take the film-tensor path
         old = render_frame(loaded, via_film, seed=5, channel_names=names)
+        # render_local's post-processing (A, Z, unit N, P: docs/exr-layers.md), applied alike
+        from localshade.local.render import _compositing_layers, _drop_empty_emission
+        _drop_empty_emission(old)
+        _compositing_layers(old, loaded, seed=5, per_light=False, cryptomatte=False)
         for ch, arr in frame.channels.items():
             assert np.array_equal(_bits(arr), _bits(old.channels[ch])), (name, ch)
         dr.sync_thread()

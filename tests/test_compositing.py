@@ -148,6 +148,21 @@ def test_primary_samples_are_the_renders_own(mi):
             primary.check_registered(other, d)
 
 
+def test_one_sample_shortcut_equals_the_traced_pass(mi):
+    """At 1 spp (no Cryptomatte) render_local reads coverage and Z off the film instead of
+    tracing again: the same hits, and Z within float rounding of the traced camera z."""
+    from localshade.local import primary
+    from localshade.local.render import PASS_SEED_STRIDE
+    from localshade.scene.loading import load_scene
+    loaded = load_scene(_scene(mi, spp=1, env=True))
+    f = _render(mi, None, loaded=loaded, seed=9)
+    ps = primary.primary_samples(loaded, seed=9, schedule=[1], seed_stride=PASS_SEED_STRIDE, ids=False)
+    hit = ps.hits > 0
+    print("hits", int(hit.sum()), "max |Z - traced z|", np.abs(f.channels["Z"][hit] - ps.z_near[hit]).max())
+    assert np.array_equal(f.channels["A"], ps.coverage)
+    assert np.abs(f.channels["Z"][hit] - ps.z_near[hit]).max() <= 1e-5 * ps.z_near[hit].max()
+
+
 def test_normal_is_unit_length_and_alpha_is_coverage_over_a_visible_sky(mi):
     f = _render(mi, _scene(mi, env=True), seed=1)
     a = f.channels["A"]

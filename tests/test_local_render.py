@@ -250,7 +250,7 @@ def test_ambient_counted_once(mi):
             d[f"l{i}"] = {"type": "point", "position": [i - 1.0, 2.0, 3.0], "intensity": {"type": "rgb", "value": 5.0}}
         return d
     one, three = render(mi, scene(1), model="textbook"), render(mi, scene(3), model="textbook")
-    m = one.channels["depth.Z"] > 0  # alpha is 1 everywhere under an environment
+    m = one.channels["A"] > 0  # A = coverage: 0 over the sky (docs/exr-layers.md)
     for c in range(3):
         np.testing.assert_allclose(one.layer("ambient")[..., c][m], RHO[c] * Lenv, rtol=1e-6)
     np.testing.assert_array_equal(one.layer("ambient"), three.layer("ambient"))

@@ -7,7 +7,7 @@ camera rays of a render *sample for sample* — the same sensor, sampler, seed a
 :func:`localshade.local.render.render_frame`, the ray generation of Mitsuba's
 ``SamplingIntegrator::render`` / ``render_sample`` (pixel ``i // spp``, then ``next_2d`` for the
 position, an aperture sample where the sensor needs one, a time sample where the shutter is
-open) and the same ``scene.ray_intersect(..., coherent=True)`` — and keeps, per pixel, what the
+open) and the same coherent scene traversal as ``scene.ray_intersect(..., coherent=True)`` — and keeps, per pixel, what the
 film cannot average:
 
 * ``hits``: number of samples that hit a shape (coverage = ``hits / spp``);
@@ -128,8 +128,12 @@ def camera_to_ndc(sensor) -> np.ndarray:
                      [0, 0, 0, 1]], dtype=np.float64)
 
 
-def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row):
-    """One pass of ``spp`` samples per pixel: shape index (-1 = miss), camera z and t per sample."""
+def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row, ids: bool):
+    """One pass of ``spp`` samples per pixel.
+
+    Returns per-pixel hit counts, nearest camera z and summed ray length (reduced on the device,
+    one value per pixel), and with ``ids`` the shape index of every sample (npix × spp, -1 = miss).
+    """
     import drjit as dr
     import mitsuba as mi
     sensor = loaded.sensor
@@ -157,18 +161,41 @@ def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row
         time += sampler.next_1d(True) * sensor.shutter_open_time()
     ray, _ = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
 
-    # ---- Primary visibility (the integrator's call: coherent, all flags) ----
-    si = loaded.scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=True)
-    hit = si.is_valid()
-    reg = dr.reinterpret_array(mi.UInt32, si.shape)
-    shape = dr.select(hit, mi.Int32(dr.gather(mi.UInt32, lookup, reg, hit)), -1)
+    # ---- Primary visibility: the integrator's traversal (coherent), without the surface
+    # interaction it also computes (same hits and t; the point is o + t·d) ----
+    pi = loaded.scene.ray_intersect_preliminary(ray, coherent=True, active=True)
+    hit = pi.is_valid()
+    p = ray(pi.t)
     a, b, c, d = (float(x) for x in cam_z_row)
-    z = dr.select(hit, a * si.p.x + b * si.p.y + c * si.p.z + d, dr.inf)
-    t = dr.select(hit, si.t, 0.0)
-    dr.eval(shape, z, t)
-    return (np.array(shape, dtype=np.int64).reshape(height * width, spp),
-            np.array(z, dtype=np.float32).reshape(height * width, spp),
-            np.array(t, dtype=np.float64).reshape(height * width, spp))
+    z = dr.select(hit, a * p.x + b * p.y + c * p.z + d, dr.inf)
+    t = dr.select(hit, mi.Float64(pi.t), 0.0)
+    hits = dr.block_sum(mi.UInt32(dr.select(hit, 1, 0)), spp)
+    z_near = dr.block_reduce(dr.ReduceOp.Min, z, spp)
+    t_sum = dr.block_sum(t, spp)
+    shape = None
+    if ids:
+        reg = dr.reinterpret_array(mi.UInt32, pi.shape)
+        shape = dr.select(hit, mi.Int32(dr.gather(mi.UInt32, lookup, reg, hit)), -1)
+        dr.eval(hits, z_near, t_sum, shape)
+        shape = np.array(shape, dtype=np.int32).reshape(height * width, spp)
+    else:
+        dr.eval(hits, z_near, t_sum)
+    return (np.array(hits, dtype=np.int64), np.array(z_near, dtype=np.float32),
+            np.array(t_sum, dtype=np.float64), shape)
+
+
+def _count_ids(shape: np.ndarray, n_ids: int):
+    """Sparse (key = pixel·n_ids + id, samples) of a npix × spp array of ids (-1 = miss)."""
+    npix, spp = shape.shape
+    srt = np.sort(shape, axis=1).reshape(-1)
+    start = np.ones(srt.shape, bool)
+    start[1:] = srt[1:] != srt[:-1]
+    start[::spp] = True                                   # a new pixel starts a new run
+    first = np.flatnonzero(start)
+    counts = np.diff(np.append(first, srt.size))
+    ids = srt[first].astype(np.int64)
+    keep = ids >= 0
+    return (first[keep] // spp) * n_ids + ids[keep], counts[keep]
 
 
 def _merge(parts: list[tuple[np.ndarray, np.ndarray]], n_ids: int):
@@ -181,11 +208,12 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]], n_ids: int):
     return uniq // n, uniq % n, total
 
 
-def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed_stride: int) -> PrimarySamples:
+def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed_stride: int,
+                    ids: bool = True) -> PrimarySamples:
     """Trace the camera samples of a render of ``loaded``: pass ``i`` has ``schedule[i]`` samples
     per pixel and seed ``seed + i·seed_stride`` (:func:`localshade.local.render.pass_schedule`
     and ``PASS_SEED_STRIDE``; passed in, since that module calls this one).  See the module
-    docstring.
+    docstring.  ``ids=False`` skips the per-(pixel, id) counts (``objects``/``materials`` empty).
     """
     import drjit as dr
     import mitsuba as mi
@@ -206,17 +234,15 @@ def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed
     obj_parts, mat_parts = [], []
     n_obj, n_mat = max(len(objects), 1), max(len(materials), 1)
     for i, spp in enumerate(schedule):
-        shape, z, t = _pass_samples(loaded, seed=seed + i * seed_stride, spp=spp,
-                                    lookup=lookup, cam_z_row=cam_z_row)
-        hit = shape >= 0
-        hits += hit.sum(axis=1)
-        z_near = np.minimum(z_near, z.min(axis=1))
-        t_sum += t.sum(axis=1)
-        pix = np.broadcast_to(np.arange(npix, dtype=np.int64)[:, None], shape.shape)[hit]
-        sid = shape[hit]
-        for parts, ids, n in ((obj_parts, sid, n_obj), (mat_parts, shape_mat[sid] if len(sid) else sid, n_mat)):
-            k, c = np.unique(pix * n + ids, return_counts=True)
-            parts.append((k, c))
+        n_hit, z, t, shape = _pass_samples(loaded, seed=seed + i * seed_stride, spp=spp, lookup=lookup,
+                                           cam_z_row=cam_z_row, ids=ids)
+        hits += n_hit
+        z_near = np.minimum(z_near, z)
+        t_sum += t
+        if ids:
+            obj_parts.append(_count_ids(shape, n_obj))
+            mat_ids = np.where(shape >= 0, shape_mat[np.maximum(shape, 0)], -1)
+            mat_parts.append(_count_ids(mat_ids, n_mat))
     total = sum(schedule)
     return PrimarySamples(width=w, height=h, spp=total, hits=hits.reshape(h, w),
                           z_near=z_near.reshape(h, w), t_sum=t_sum.reshape(h, w),
@@ -267,3 +293,21 @@ def finish_frame(frame, ps: PrimarySamples, sensor) -> None:
                                  "environment is seen; its radiance stays in R,G,B and emission)")
     frame.attributes["depth"] = (f"Z = nearest camera-space z of the pixel's hitting samples (scene units); "
                                  f"{BACKGROUND_DEPTH:g} where none hit")
+
+
+def from_one_sample(frame, sensor) -> PrimarySamples:
+    """:class:`PrimarySamples` of a 1-spp render read off its own film (no second pass).
+
+    With one sample per pixel the film holds the sample itself: it hit iff its ray length
+    ``depth.Z`` is > 0 (a hit has t > 0), and its camera z is that of ``P``.  No id counts.
+    """
+    t = frame.channels["depth.Z"].astype(np.float64)
+    h, w = t.shape
+    hit = t > 0
+    cam = world_to_camera(sensor)
+    p = np.stack([frame.channels[f"P.{c}"].astype(np.float64) for c in "XYZ"], axis=-1)
+    z = np.where(hit, p @ cam[2, :3] + cam[2, 3], np.inf).astype(np.float32)
+    empty = (np.zeros(0, np.int64),) * 3
+    return PrimarySamples(width=w, height=h, spp=1, hits=hit.astype(np.int64), z_near=z, t_sum=t,
+                          object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
+                          objects=empty, materials=empty)

@@ -224,8 +224,11 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
     """
     from localshade.io import cryptomatte as crypto
     from localshade.local import primary
-    ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
-                                 seed_stride=PASS_SEED_STRIDE)
+    if loaded.spp == 1 and not cryptomatte:
+        ps = primary.from_one_sample(frame, loaded.sensor)          # the film holds the sample itself
+    else:
+        ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
+                                     seed_stride=PASS_SEED_STRIDE, ids=cryptomatte)
     primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
     primary.finish_frame(frame, ps, loaded.sensor)
     if per_light and any(name.startswith("light_") for name in frame.channels):
