@@ -408,3 +408,17 @@ def test_cli_render_cryptomatte_flag(tmp_path, mi):
     f = read_exr(out)
     assert "CryptoObject00.R" in f.channels and "CryptoMaterial02.A" in f.channels
     assert set(C.decode(f)) == {"ball"} and set(C.decode(f, "CryptoMaterial")) == {"chalk"}
+
+
+def test_cryptomatte_utf8_names_round_trip_through_the_exr_header(tmp_path):
+    from localshade.io.exr import read_exr, write_exr
+    from localshade.io.frame import Frame
+    ch, attrs = C.encode(C.OBJECT, ["равнина", 'a "quoted", name'], [0, 1], [0, 1], [2, 1],
+                         width=2, height=1, total_weight=2)
+    write_exr(tmp_path / "u.exr", Frame({"R": np.zeros((1, 2)), **ch}, attrs))
+    g = read_exr(tmp_path / "u.exr")
+    mattes = C.decode(g)
+    print({n: m.tolist() for n, m in mattes.items()})
+    assert mattes["равнина"].tolist() == [[1.0, 0.0]] and mattes['a "quoted", name'].tolist() == [[0.0, 0.5]]
+    # the specification's own manifest value for this name (special_chars.exr)
+    assert json.loads(g.attributes[f"cryptomatte/{C.type_key(C.OBJECT)}/manifest"])["равнина"] == "9623511e"

@@ -3,19 +3,23 @@
 A :class:`Frame` is a set of named float32 channels of one size, named as in EXR
 (``R``, ``G``, ``B``, ``A`` for the beauty; ``layer.C`` for the rest) plus header attributes.
 
-Layers a local render writes (all radiance in W·m⁻²·sr⁻¹ per RGB channel unless noted):
+Layers a local render writes (the full contract, with the compositor convention behind each
+channel, is ``docs/exr-layers.md``; radiance in W·m⁻²·sr⁻¹ per RGB channel unless noted):
 
 =============  ===============================================================================
-``R,G,B,A``    beauty radiance; ``A`` is coverage (fraction of the pixel's samples that hit)
+``R,G,B,A``    beauty radiance; ``A`` is coverage (fraction of the pixel's samples that hit a
+               surface: 0 over a visible sky, whose radiance stays in R,G,B)
+``Z``          depth: camera-space z of the nearest hitting sample, scene units; 1e10 where
+               nothing is hit (OpenEXR's reserved name, which OpenImageIO reads as depth)
 ``ambient``    the ambient term, :math:`\\tfrac{1}{\\pi} K_a I_a`
 ``diffuse``    the Lambert term summed over lights
 ``specular``   the specular term summed over lights (ambient + diffuse + specular = beauty)
 ``albedo``     :math:`K_d` (diffuse reflectance, unitless)
-``N``          unit shading normal in world space (X, Y, Z), averaged over the pixel's samples
-``P``          world-space hit position in scene units
-``depth.Z``    distance along the camera ray from the sensor origin to the hit, in scene units
-               (ray length ``t``, not camera-space z); 0 where no sample hit
-``light_K``    per-light contribution (optional), ``K`` a sanitized emitter id
+``N``          unit shading normal in world space (X, Y, Z), renormalised after averaging
+``P``          world-space hit position in scene units (mean of the hitting samples)
+``light_K``    per-light contribution (optional), ``K`` a sanitized emitter id;
+               ambient + emission + Σ light_K = beauty
+``Crypto*NN``  Cryptomatte ID mattes (optional; :mod:`localshade.io.cryptomatte`)
 ``variance``   per-pixel sample variance of the beauty (references)
 =============  ===============================================================================
 """
