@@ -256,15 +256,28 @@ def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed
 BACKGROUND_DEPTH = 1e10
 
 
-def check_registered(ps: PrimarySamples, depth_t: np.ndarray, *, label: str = "<scene>") -> None:
-    """Refuse to use ``ps`` unless its samples are the render's: the mean ray length of the
-    hitting samples (0 for a miss) must equal the integrator's film-averaged ``depth.Z``."""
+#: fraction of pixels allowed to disagree with the render (a ray exactly on a silhouette that
+#: another kernel's rounding sends the other way); more means the passes are not the same samples
+MAX_MISMATCH_FRACTION = 1e-3
+
+
+def check_registered(ps: PrimarySamples, depth_t: np.ndarray, *, label: str = "<scene>") -> int:
+    """Refuse to use ``ps`` unless its samples are the render's: per pixel, the mean ray length of
+    the hitting samples (0 for a miss) must equal the integrator's film-averaged ``depth.Z``.
+
+    Returns the number of disagreeing pixels (0 on the CPU variant in every test); raises
+    RuntimeError when more than :data:`MAX_MISMATCH_FRACTION` of the pixels disagree.
+    """
     mine = ps.t_sum / ps.spp
     scale = max(float(np.max(np.abs(depth_t), initial=0.0)), 1.0)
-    err = float(np.max(np.abs(mine - depth_t), initial=0.0))
-    if not err <= 1e-5 * scale:
+    bad = ~(np.abs(mine - depth_t) <= 1e-5 * scale)
+    n_bad = int(bad.sum())
+    if n_bad > MAX_MISMATCH_FRACTION * bad.size:
+        err = float(np.max(np.abs(mine - depth_t)))
         raise RuntimeError(f"{label}: the primary-visibility pass does not reproduce the render's samples "
-                           f"(max |mean t - depth| = {err:.3g}); coverage, Z and mattes would be wrong")
+                           f"({n_bad} of {bad.size} pixels differ, max |mean t - depth| = {err:.3g}); "
+                           "coverage, Z and mattes would be wrong")
+    return n_bad
 
 
 def finish_frame(frame, ps: PrimarySamples, sensor) -> None:

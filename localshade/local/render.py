@@ -229,7 +229,9 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
     else:
         ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
                                      seed_stride=PASS_SEED_STRIDE, ids=cryptomatte)
-    primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
+    mismatched = primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
+    if mismatched:
+        frame.attributes["primary_mismatch_pixels"] = mismatched
     primary.finish_frame(frame, ps, loaded.sensor)
     if per_light and any(name.startswith("light_") for name in frame.channels):
         frame.attributes["layers_sum"] += "; R,G,B = ambient + emission + sum of light_* (diffuse + specular per light)"
