@@ -422,3 +422,20 @@ def test_cryptomatte_utf8_names_round_trip_through_the_exr_header(tmp_path):
     assert mattes["равнина"].tolist() == [[1.0, 0.0]] and mattes['a "quoted", name'].tolist() == [[0.0, 0.5]]
     # the specification's own manifest value for this name (special_chars.exr)
     assert json.loads(g.attributes[f"cryptomatte/{C.type_key(C.OBJECT)}/manifest"])["равнина"] == "9623511e"
+
+
+def test_registration_holds_over_several_passes(mi, monkeypatch):
+    """Long renders run as several passes (seed + i·stride): the id pass follows the schedule."""
+    import localshade.local.render as R
+    from localshade.local.config import preset
+    from localshade.scene.loading import load_scene
+    monkeypatch.setattr(R, "SAMPLES_PER_PASS", 24 * 16 * 2)        # 2 spp per pass
+    loaded = load_scene(_scene(mi, spp=8))
+    sched = R.pass_schedule(loaded.resolution, loaded.spp)
+    f = R.render_local(None, preset("physical"), loaded=loaded, cryptomatte=True, seed=4)
+    s = sum(C.decode(f).values())
+    print("schedule", sched, "max |sum of coverage - A|", np.abs(s - f.channels["A"]).max(),
+          "mismatch", f.attributes.get("primary_mismatch_pixels", 0))
+    assert sched == [2, 2, 2, 2]
+    assert "primary_mismatch_pixels" not in f.attributes
+    assert np.abs(s - f.channels["A"]).max() <= 1e-6 and set(np.unique(f.channels["A"])) <= {k / 8 for k in range(9)}
