@@ -41,7 +41,7 @@ from localshade.fit.parameters import (DEFAULT_PARAMS, LEARNING_RATES, N_MIN, pa
 from localshade.io.frame import Frame
 from localshade.local.config import LocalModel
 from localshade.local.materials import N_MAX
-from localshade.local.render import PASS_SEED_STRIDE, make_local_integrator, provenance, render_frame, render_local
+from localshade.local.render import PASS_SEED_STRIDE, make_local_integrator, render_local
 from localshade.measure.compare import Comparison, compare_frames
 from localshade.scene.loading import LoadedScene, load_scene, tessellated
 
@@ -455,29 +455,22 @@ def render_with_parameters(loaded: LoadedScene, model: LocalModel, kd, ks, expon
     import json
 
     import mitsuba as mi
-    integ = make_local_integrator(model, unsupported=unsupported, label=loaded.label)
-    desc = integ.prepare(loaded.scene, loaded.sensor, loaded=loaded)
     kd, ks = np.asarray(kd, np.float64).reshape(-1, 3), np.asarray(ks, np.float64).reshape(-1, 3)
-    integ.kd_table = mi.Color3f(*(kd[:, c].tolist() for c in range(3)))
-    integ.ks_table = mi.Color3f(*(ks[:, c].tolist() for c in range(3)))
-    integ.exponent_table = mi.Float(np.asarray(exponent, np.float64).reshape(-1).tolist())
-    if light_scale is not None:
-        sources = list(dict.fromkeys(light.source for light in desc.lights))
-        scale = np.asarray(light_scale, np.float64).reshape(-1, 3)
-        desc.lights = [replace(light, intensity=tuple(float(a * b) for a, b in
-                                                     zip(light.intensity, scale[sources.index(light.source)])))
-                       for light in desc.lights]
-    names = ["R", "G", "B", "A"] + integ.aov_names()
-    frame = render_frame(loaded, integ, seed=seed, channel_names=names, desc="fitted")
-    for layer, chans in (("emission", ("emission.R", "emission.G", "emission.B")), ("mask", ("mask.Y",))):
-        if all(not np.any(frame.channels[c]) for c in chans):   # as render_local: only when something shows
-            for c in chans:
-                del frame.channels[c]
-    frame.attributes.update(provenance(loaded, seed=seed, renderer="local_phong (fitted parameters)",
-                                       settings={"model": model.to_dict(), "per_light": False,
-                                                 "unsupported": unsupported}))
-    frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
-    frame.attributes["departures"] = desc.departures.to_json()
+
+    def replace_tables(integ):
+        integ.kd_table = mi.Color3f(*(kd[:, c].tolist() for c in range(3)))
+        integ.ks_table = mi.Color3f(*(ks[:, c].tolist() for c in range(3)))
+        integ.exponent_table = mi.Float(np.asarray(exponent, np.float64).reshape(-1).tolist())
+        if light_scale is not None:
+            desc = integ.desc
+            sources = list(dict.fromkeys(light.source for light in desc.lights))
+            scale = np.asarray(light_scale, np.float64).reshape(-1, 3)
+            desc.lights = [replace(light, intensity=tuple(float(a * b) for a, b in
+                                                         zip(light.intensity, scale[sources.index(light.source)])))
+                           for light in desc.lights]
+
+    frame = render_local(loaded.scene, model, seed=seed, unsupported=unsupported, loaded=loaded,
+                         before_render=replace_tables, renderer="local_phong (fitted parameters)")
     if fitted is not None:
         frame.attributes["fitted"] = json.dumps(fitted, sort_keys=True, default=str)
     return frame

@@ -182,7 +182,7 @@ def make_local_integrator(model: LocalModel, *, per_light: bool = False, unsuppo
 def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int = 0, resolution=None,
                  per_light: bool = False, unsupported: str = "error", progress: bool = False,
                  loaded: LoadedScene | None = None, params: dict | None = None,
-                 cryptomatte: bool = False) -> Frame:
+                 cryptomatte: bool = False, before_render=None, renderer: str = "local_phong") -> Frame:
     """Render ``scene`` (path, dict or :class:`LoadedScene`) with the local model.
 
     Returns a Frame with the beauty (``A`` = coverage), the ``ambient/diffuse/specular/emission``
@@ -190,6 +190,11 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     depth), ``mask`` and, with ``per_light``, one ``light_<id>`` layer per light; with
     ``cryptomatte``, ``CryptoObject00…02`` and ``CryptoMaterial00…02`` ID mattes; plus provenance
     and the ``worldToCamera`` / ``worldToNDC`` attributes.  The contract is ``docs/exr-layers.md``.
+
+    ``before_render(integrator)``, when given, runs once the integrator holds the local scene
+    description and its per-material tables, before anything renders: :mod:`localshade.fit`
+    replaces ``kd_table`` / ``ks_table`` / ``exponent_table`` (or light intensities) there;
+    ``renderer`` names the result in the provenance.
     """
     from localshade.local.scene_import import import_scene
     if loaded is None:
@@ -200,10 +205,12 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     desc = integ.desc = import_scene(loaded, model, unsupported=unsupported)
     integ._build_tables()
     integ._prepared_for = loaded.scene
+    if before_render is not None:
+        before_render(integ)
     names = ["R", "G", "B", "A"] + integ.aov_names()
     frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local")
     _drop_empty_emission(frame)
-    frame.attributes.update(provenance(loaded, seed=seed, renderer="local_phong",
+    frame.attributes.update(provenance(loaded, seed=seed, renderer=renderer,
                                        settings={"model": model.to_dict(), "per_light": per_light,
                                                  "unsupported": unsupported}))
     frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
