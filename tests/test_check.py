@@ -17,6 +17,9 @@ from pathlib import Path
 import pytest
 
 from localshade.ci import check as C
+from localshade.ci.json_out import to_json
+from localshade.ci.junit import to_junit
+from localshade.reference import service
 from localshade.reference.cache import ReferenceCache
 from localshade.cli import main
 from localshade.errors import InputError
@@ -46,15 +49,16 @@ def cache(tmp_path) -> Path:
 
 @pytest.fixture
 def renders(monkeypatch) -> list:
-    """Counts reference renders (each call of check._render_reference) in this process."""
+    """Counts reference renders (each call of the reference service's render) in this process,
+    as (scene file, seed)."""
     calls: list = []
-    real = C._render_reference
+    real = service.render
 
-    def counting(case, loaded, seed):
-        calls.append((case.name, seed))
-        return real(case, loaded, seed)
+    def counting(request, loaded=None):
+        calls.append((request.scene.name, request.seed))
+        return real(request, loaded)
 
-    monkeypatch.setattr(C, "_render_reference", counting)
+    monkeypatch.setattr(service, "render", counting)
     return calls
 
 
@@ -175,7 +179,7 @@ def test_corrupt_entry_is_rendered_again(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "-k", "exact")
     assert rc == 0
-    assert renders == [("exact-shadows", 0)]
+    assert renders == [("diffuse_point.xml", 0)]
     assert "1 hits, 1 rendered, 1 corrupt entries re-rendered" in out
     assert "was corrupt (reference.exr checksum mismatch); rendered again" in out
     assert ReferenceCache(cache).get(key) is not None               # whole again
@@ -187,7 +191,7 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references", "--missing-only")
     assert rc == 1
-    assert sorted(renders) == [("textbook-spot", 0), ("textbook-spot", 1)]
+    assert sorted(renders) == [("spot_sun.xml", 0), ("spot_sun.xml", 1)]
     assert "references updated (missing-only): 2 rendered and published, 2 kept" in out
     assert "4 hits, 0 rendered" in out                           # the check used what was staged
     after = _entries(cache)
@@ -207,15 +211,15 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
 def test_interrupted_update_leaves_the_cache_as_it_was(suite, cache, capsys, monkeypatch):
     _check(capsys, suite, "--cache", cache)
     before = {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()}
-    real, calls = C._render_reference, []
+    real, calls = service.render, []
 
-    def interrupted(case, loaded, seed):
-        calls.append(seed)
+    def interrupted(request, loaded=None):
+        calls.append(request.seed)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(case, loaded, seed)
+        return real(request, loaded)
 
-    monkeypatch.setattr(C, "_render_reference", interrupted)
+    monkeypatch.setattr(service, "render", interrupted)
     rc, _, err = _check(capsys, suite, "--cache", cache, "--update-references")
     assert rc == 130 and "interrupted" in err
     assert {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()} == before
@@ -369,8 +373,8 @@ def test_failure_images(suite, cache, tmp_path, capsys):
 def test_library_api(suite, cache):
     res = C.run_check(suite, cache=cache, pattern="textbook")
     assert [c.name for c in res.cases] == ["textbook-spot"] and res.exit_code == 1
-    assert C.to_junit(res).startswith("<?xml")
-    assert json.loads(C.to_json(res))["cases"][0]["status"] == "fail"
+    assert to_junit(res).startswith("<?xml")
+    assert json.loads(to_json(res))["cases"][0]["status"] == "fail"
     with pytest.raises(InputError, match="--missing-only"):
         C.run_check(suite, cache=cache, missing_only=True)
 

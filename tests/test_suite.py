@@ -10,6 +10,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from localshade.limits import MAX_SEED, MAX_SPP
+
 from localshade.ci import suite as S
 from localshade.errors import InputError
 
@@ -137,13 +139,13 @@ pixels = { fraction = 0.5 }
     a, b = parse(root, text).cases
     assert a.model == "textbook" and a.spp == 16 and a.resolution == (64, 48)
     assert a.fail == S.Thresholds((S.Limit("relmse", 0.05), S.Limit("psnr", 30.0)),
-                                  S.PixelLimit(0.01, 0.05, 0.01))
+                                  S.PixelsLimit(0.01, 0.05, 0.01))
     assert a.warn == S.Thresholds((S.Limit("mae", 0.001),))
     assert a.overrides == {"specular_cosine": False} and a.params == {"res": 32}
     assert b.scene == root / "sub" / "other.xml" and b.index == 2
     assert b.model == "physical" and b.spp == 4 and b.resolution == (8, 6)
     # fail merges per key: relmse replaced, psnr removed, pixels merged per sub-key
-    assert b.fail == S.Thresholds((S.Limit("relmse", 0.2),), S.PixelLimit(0.01, 0.05, 0.5))
+    assert b.fail == S.Thresholds((S.Limit("relmse", 0.2),), S.PixelsLimit(0.01, 0.05, 0.5))
     assert b.warn == a.warn
     assert b.overrides == {"specular_cosine": False, "two_sided": True}
     assert b.metrics == ("mae", "relmse")
@@ -157,7 +159,7 @@ def test_docstring_example_parses(root):
                                                      "attenuation.light1": [1.0, 0.0, 0.1]}
     assert b.mask == ("coverage", "unsupported") and b.shadows is True
     assert b.fail.get("psnr") is None and b.fail.get("relmse").value == 0.2
-    assert b.fail.pixels == a.fail.pixels == S.PixelLimit(0.01, 0.05, 0.01)
+    assert b.fail.pixels == a.fail.pixels == S.PixelsLimit(0.01, 0.05, 0.01)
 
 
 def test_scene_paths(root, monkeypatch):
@@ -176,11 +178,10 @@ def test_resolution_forms(root, value, expected):
 
 
 def test_set_tables_flatten_to_dotted_keys(root):
-    text = CASE + 'set.attenuation.key = [1, 0, 0.5]\nset."flaps.key" = [[0, 0, 1, 0]]\nset.shading_x = 1'
+    text = CASE + 'set.attenuation.key = [1, 0, 0.5]\nset."flaps.key" = [[0, 0, 1, 0]]\nset.two_sided = true'
     case = parse(root, text).cases[0]
     assert case.overrides == {"attenuation.key": [1, 0, 0.5], "flaps.key": [[0, 0, 1, 0]],
-                              "shading_x": 1}
-    assert case.override_strings() == ["attenuation.key=1,0,0.5", "flaps.key=0,0,1,0", "shading_x=1"]
+                              "two_sided": True}
 
 
 def test_unsupported_mask_implies_mask(root):
@@ -204,17 +205,8 @@ def test_limit_directions():
     assert psnr.violated(29.9)
     assert mae.violated(float("nan")) and psnr.violated(float("nan"))
     assert str(psnr) == "psnr >= 30" and str(mae) == "mae <= 0.1"
-    px = S.PixelLimit(0.01, 0.05, 0.02)
+    px = S.PixelsLimit(0.01, 0.05, 0.02)
     assert not px.violated(0.02) and px.violated(0.021) and px.violated(float("nan"))
-
-
-def test_thresholds_violations():
-    t = S.Thresholds((S.Limit("relmse", 0.05), S.Limit("psnr", 30.0)), S.PixelLimit(0, 0, 0.01))
-    assert t.violations({"relmse": 0.01, "psnr": 40.0}, pixel_fraction=0.0) == []
-    msgs = t.violations({"relmse": 0.08, "psnr": 20.0}, pixel_fraction=0.5)
-    assert msgs[0] == "relmse 0.08 > 0.05" and msgs[1] == "psnr 20 < 30" and "0.5" in msgs[2]
-    with pytest.raises(KeyError):
-        t.violations({"relmse": 0.0})
 
 
 def test_metric_names_agree_with_metrics_module():
@@ -237,15 +229,22 @@ def test_metric_names_agree_with_metrics_module():
                                        "did you mean 'rmse'"]),
     (CASE + "[case.warn.pixels]\nfrac = 1", ["key 'warn.pixels.frac'", "did you mean 'fraction'"]),
     # wrong types
-    (CASE + 'spp = "16"', ["key 'spp'", "integer >= 1", "string '16'"]),
-    (CASE + "spp = 1.5", ["key 'spp'", "float"]),
-    (CASE + "spp = true", ["key 'spp'", "boolean"]),
-    (CASE + "seed = -1", ["key 'seed'", ">= 0", "-1"]),
-    (CASE + "seed = 4294967296", ["key 'seed'", "2^32"]),
+    (CASE + 'spp = "16"', ["key 'spp'", "integer in 1 … 1048576", "'16'"]),
+    (CASE + "spp = 1.5", ["key 'spp'", "1.5"]),
+    (CASE + "spp = true", ["key 'spp'", "True"]),
+    (CASE + "seed = -1", ["key 'seed'", "0 … 2147483647", "-1"]),
+    (CASE + "seed = 4294967296", ["key 'seed'", "0 … 2147483647"]),
+    (CASE + "spp = 4294967295", ["key 'spp'", "1 … 1048576"]),
+    (CASE + "set = {attenuation = [true, false, false]}", ["key 'set.attenuation'", "no booleans inside"]),
+    (CASE + "set = {specular_cosine = 3}", ["key 'set.specular_cosine'", "true/false"]),
+    (CASE + "[case.fail]\nrelmse = inf", ["key 'fail.relmse'", "finite"]),
+    (CASE + "[case.fail]\nrelmse = -1", ["key 'fail.relmse'", ">= 0"]),
+    (CASE + "[case.fail]\nrelmse = nan", ["key 'fail.relmse'", "nan"]),
     (CASE + 'shadows = "yes"', ["key 'shadows'", "boolean", "'yes'"]),
-    (CASE + "resolution = [64]", ["key 'resolution'", "[W, H]"]),
-    (CASE + 'resolution = "64"', ["key 'resolution'", "WxH"]),
-    (CASE + 'resolution = "0x4"', ["key 'resolution'", "width must be an integer >= 1"]),
+    (CASE + "resolution = [64]", ["key 'resolution'", "two integers"]),
+    (CASE + 'resolution = "64"', ["key 'resolution'", "WIDTHxHEIGHT"]),
+    (CASE + 'resolution = "0x4"', ["key 'resolution'", "must be >= 1"]),
+    (CASE + 'resolution = "100000x4"', ["case 'a' (#1): key 'resolution'", "65536"]),
     (CASE + "layers = 'beauty'", ["key 'layers'", "array of layer names"]),
     (CASE + "layers = []", ["key 'layers'", "at least one"]),
     (CASE + 'layers = ["beauty", "beauty"]', ["key 'layers'", "listed twice"]),
@@ -368,7 +367,10 @@ _pixels = st.fixed_dictionaries({}, optional={"abs": _limit, "rel": _limit,
 _limits = st.dictionaries(st.sampled_from(S.METRICS), st.one_of(_limit, st.just(False)), max_size=4) \
     | st.tuples(st.dictionaries(st.sampled_from(S.METRICS), _limit, max_size=2),
                 st.one_of(_pixels, st.just(False))).map(lambda t: {**t[0], "pixels": t[1]})
-_resolution = st.tuples(st.integers(1, 10**5), st.integers(1, 10**5))
+_resolution = st.tuples(st.integers(1, 65536), st.integers(1, 65536))
+#: valid local-model overrides (the suite checks ``set`` against localshade.local.config)
+_sets = st.fixed_dictionaries({}, optional={"specular_cosine": st.booleans(), "attenuation_clamp": st.booleans(),
+                                            "ambient_intensity": st.floats(0, 10)})
 
 
 def _case_fields(with_scene: bool):
@@ -378,13 +380,13 @@ def _case_fields(with_scene: bool):
         "shading": st.sampled_from(S.SHADINGS),
         "specular": st.sampled_from(S.SPECULARS),
         "shadows": st.booleans(),
-        "spp": st.integers(1, 2**32 - 1),
-        "seed": st.integers(0, 2**32 - 1),
+        "spp": st.integers(1, MAX_SPP),
+        "seed": st.integers(0, MAX_SEED),
         "resolution": _resolution.flatmap(lambda wh: st.sampled_from(
             [f"{wh[0]}x{wh[1]}", list(wh)])),
         "integrator": st.sampled_from(S.INTEGRATORS),
         "unsupported": st.sampled_from(S.UNSUPPORTED),
-        "set": st.dictionaries(_ident, st.one_of(_scalar, st.lists(_scalar, max_size=3)), max_size=3),
+        "set": _sets,
         "params": st.dictionaries(_ident, _scalar, max_size=3),
         "layers": st.lists(st.sampled_from(S.LAYERS + ("light_key", "light_2")), min_size=1,
                            max_size=4, unique=True),
@@ -398,7 +400,7 @@ def _case_fields(with_scene: bool):
 @st.composite
 def suites(draw):
     defaults = draw(st.fixed_dictionaries({}, optional=_case_fields(True)))
-    names = draw(st.lists(_names, min_size=1, max_size=4, unique=True))
+    names = draw(st.lists(_names, min_size=1, max_size=4, unique_by=lambda n: S.folder_name(n).lower()))
     cases = []
     for name in names:
         optional = _case_fields(with_scene="scene" in defaults)
@@ -440,7 +442,7 @@ def _expected(doc: dict, root: Path) -> list[S.Case] | str:
             return S.Thresholds(
                 tuple(S.Limit(m, float(t[m])) for m in S.METRICS
                       if m in t and t[m] is not False),
-                S.PixelLimit(float(px.get("abs", 0)), float(px.get("rel", 0)), float(px["fraction"]))
+                S.PixelsLimit(float(px.get("abs", 0)), float(px.get("rel", 0)), float(px["fraction"]))
                 if isinstance(px, dict) else None)
 
         try:

@@ -158,25 +158,33 @@ class CaseItem(pytest.Item):
         self.result = None
         self.add_marker("localshade")
 
-    def runtest(self):
-        from localshade.ci.check import ERROR, FAIL, PASS, format_case, run_case
+    def setup(self):
+        # The case runs here: a case that cannot run (bad input, a render that raises) is then a
+        # pytest *error* (JUnit <error>), as in ``localshade check``; a threshold failure a failure.
+        from localshade.ci.check import run_case
+        from localshade.ci.results import ERROR
         out = _out_dir(self.config) / self.path.name.removesuffix(".toml")
         res = run_case(self.case, cache=_cache_root(self.config), out_dir=out, images="failures")
         self.result = res
         self.user_properties.append(("localshade.status", res.status))
+        if res.status == ERROR:
+            raise CaseError(f"{res.error_type or 'InputError'}: {res.error}")
+
+    def runtest(self):
+        from localshade.ci.results import FAIL, PASS
+        from localshade.ci.table import format_case
+        res = self.result
         for row in res.rows:
             self.user_properties.append((f"localshade.{row.name}", row.value))
         if res.status == PASS:          # a failure's message is the table already
             self.add_report_section("call", "localshade", format_case(res))
         for w in res.warnings:
             warnings.warn(LocalshadeWarning(f"{self.case.name}: {w}"), stacklevel=1)
-        if res.status == ERROR:
-            raise CaseError(res.error)
         if res.status == FAIL:
             raise CaseFailed(res)
 
     def repr_failure(self, excinfo, style=None):
-        from localshade.ci.check import format_case
+        from localshade.ci.table import format_case
         if isinstance(excinfo.value, CaseFailed):
             res = excinfo.value.result
             return (f"localshade case '{res.name}' ({res.scene}) exceeded its fail limits:\n"

@@ -2,9 +2,10 @@
 apply the suite's limits.
 
 Prints one table (case, metric, value, limit, noise floor, verdict), then failures, warnings and
-the cache statistics.  Exit status: 0 when every case passes (warnings are shown), 1 when some
-``fail`` limit is exceeded, 2 on bad input (the suite, an option, or a case's scene/overrides;
-one line ``localshade: ...`` per problem on stderr).  JUnit XML, JSON and images are written
+the cache statistics; on stderr one ``departure: CASE: …`` line per departure of the local model
+and one ``localshade: …`` line per case that could not run.  Exit status: 0 when every case
+passes (warnings are shown), 1 when some ``fail`` limit is exceeded or a comparison is vacuous,
+2 on bad input (the suite, an option) or when some case could not run — 2 wins over 1.  JUnit XML, JSON and images are written
 atomically, also when cases fail or have bad input.
 
 The reference cache lives in ``--cache DIR``, else ``$LOCALSHADE_CACHE``, else
@@ -14,9 +15,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.util
-import shutil
 import sys
-import tempfile
 from pathlib import Path
 
 from localshade.errors import InputError
@@ -29,7 +28,7 @@ def add_arguments(p) -> None:
     p.add_argument("suite", metavar="SUITE.toml", help="suite file ([[case]] tables with fail/warn limits)")
     p.add_argument("--junit", metavar="OUT.xml", help="write a JUnit XML report (atomically)")
     p.add_argument("--json", metavar="OUT.json", help="write the results as JSON (atomically)")
-    p.add_argument("--report", metavar="DIR", help="write an HTML report folder (needs localshade.report.html)")
+    p.add_argument("--report", metavar="DIR", help="write an HTML report folder (every case, with images, error maps and limits)")
     p.add_argument("-k", dest="pattern", action="append", default=[], metavar="PATTERN",
                    help="run only cases whose name contains PATTERN (or matches a glob); repeatable")
     p.add_argument("--jobs", "-j", type=int, default=1, metavar="N",
@@ -57,8 +56,11 @@ def _report_module():
 
 
 def run(args) -> int:
-    from localshade.ci.check import run_check, write_json, write_junit, format_table
+    from localshade.ci.check import run_check
+    from localshade.ci.json_out import write_json
+    from localshade.ci.junit import write_junit
     from localshade.ci.suite import load_suite
+    from localshade.ci.table import format_table
 
     if args.jobs < 1:
         raise InputError("--jobs", f"must be >= 1, got {args.jobs}")
@@ -82,6 +84,9 @@ def run(args) -> int:
     if args.images:
         if Path(args.images).exists() and not Path(args.images).is_dir():
             raise InputError(args.images, "--images names a file, not a folder")
+        if args.report and _same_or_inside(Path(args.images), Path(args.report)):
+            raise InputError(args.images, f"--images must not be the --report folder {args.report} "
+                                          "(the report replaces its folder)")
     suite = load_suite(args.suite)
 
     show = not args.no_progress and sys.stderr.isatty()
@@ -90,30 +95,30 @@ def run(args) -> int:
         if show:
             print(f"[{done}/{total}] {res.name}: {res.status} ({res.seconds:.1f} s)", file=sys.stderr)
 
-    # The report needs every case's images; they go to --images DIR, else to a temporary folder
-    # (the report copies them into its own folder, which it replaces atomically).
-    out_dir, images, scratch = args.images, "failures", None
+    # The report takes the frames, masks and FLIP maps in memory (keep_frames): no scratch folder,
+    # and the JUnit/JSON name only files that exist after the run (--images, the cache).
+    result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
+                       missing_only=args.missing_only, pattern=args.pattern or None,
+                       out_dir=args.images, images="all" if (report and args.images) else "failures",
+                       on_case=on_case, keep_frames=report is not None)
+    print(format_table(result))
+    if args.junit:
+        write_junit(result, args.junit)
+    if args.json:
+        write_json(result, args.json)
     if report is not None:
-        images = "all"
-        if out_dir is None:
-            out_dir = scratch = tempfile.mkdtemp(prefix="localshade-check-")
-    try:
-        result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
-                           missing_only=args.missing_only, pattern=args.pattern or None,
-                           out_dir=out_dir, images=images, on_case=on_case)
-        print(format_table(result, show_images=scratch is None))
-        if args.junit:
-            write_junit(result, args.junit)
-        if args.json:
-            write_json(result, args.json)
-        if report is not None:
-            report.write_check_report(result, args.report)
-    finally:
-        if scratch is not None:
-            shutil.rmtree(scratch, ignore_errors=True)
+        report.write_check_report(result, args.report)
     for what, path in (("JUnit", args.junit), ("JSON", args.json), ("report", args.report)):
         if path:
             print(f"wrote {what} {path}")
+    for c in result.cases:
+        for d in c.departures:
+            print(f"departure: {c.name}: {d}", file=sys.stderr)
     for c in result.errors:
         print(f"localshade: {c.error}", file=sys.stderr)
     return result.exit_code
+
+
+def _same_or_inside(a: Path, b: Path) -> bool:
+    a, b = a.resolve(), b.resolve()
+    return a == b or b in a.parents

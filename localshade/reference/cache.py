@@ -49,12 +49,11 @@ import re
 import shutil
 import tempfile
 import time
-import xml.etree.ElementTree as ET
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
-from localshade.errors import InputError
+from localshade.reference.fingerprint import canon, canonical_json, scene_files, scene_fingerprint, sha256_file
 
 try:
     import fcntl
@@ -68,12 +67,12 @@ log = logging.getLogger("localshade.reference.cache")
 
 ENV_VAR = "LOCALSHADE_CACHE"
 #: Bumped when the key recipe or the entry layout changes (old entries then simply miss).
-FORMAT = 1
+#: 2: the reference service's recipe (requested spp/resolution, tessellation; ``docs/design.md`` §7).
+FORMAT = 2
 EXR_NAME = "reference.exr"
 META_NAME = "meta.json"
 _KEY = re.compile(r"[0-9a-f]{16,128}")
 _RESERVED = ("format", "key", "created", "created_unix", "exr", "sha256", "bytes")
-_CHUNK = 1 << 20
 
 
 # ---- where ----------------------------------------------------------------------------------
@@ -90,194 +89,6 @@ def cache_dir(explicit: str | os.PathLike | None = None) -> Path:
     else:
         root = Path("~/.cache/localshade/references")
     return Path(os.path.abspath(root.expanduser()))
-
-
-# ---- what a scene depends on ----------------------------------------------------------------
-
-_PARAM_REF = re.compile(r"\$([A-Za-z_][A-Za-z0-9_]*)")
-
-
-@dataclasses.dataclass(frozen=True)
-class _Ref:
-    kind: str        # "xml" (the scene or an <include>) or "file"
-    written: str     # the name as written in the XML, $params substituted
-    path: Path       # resolved absolute path
-    source: Path     # the XML file that names it
-    element: str     # e.g. "shape 'teapot' (ply)" for messages
-
-
-def _describe(el: ET.Element, parent: ET.Element | None) -> str:
-    owner = parent if el.tag in ("string", "spectrum") and parent is not None else el
-    ident = owner.get("id")
-    kind = owner.get("type")
-    return f"{owner.tag}" + (f" '{ident}'" if ident else "") + (f" ({kind})" if kind else "")
-
-
-def scene_files(scene_path: str | os.PathLike,
-                params: Mapping[str, object] | None = None) -> list[_Ref]:
-    """Every file the Mitsuba scene ``scene_path`` loads, in document order, the scene first.
-
-    Follows ``<include filename=…>`` recursively, ``<string name="filename" value=…>`` and any
-    other ``filename`` attribute (e.g. ``<spectrum filename=…>``), substituting ``$name`` from
-    ``params`` and the scene's ``<default name=… value=…>`` (given values win, as in Mitsuba).
-    Names resolve as Mitsuba's file resolver does: against the ``<path value=…>`` folders (the
-    latest first), then the scene's folder; a name found only beside the XML file that mentions
-    it is accepted too.  A missing file raises :class:`InputError` naming the scene and the file.
-    """
-    scene = Path(os.path.abspath(scene_path))
-    if not (_exists(scene) and scene.is_file()):
-        raise InputError(scene, "no such scene file")
-    values: dict[str, str] = {k: _param_text(v) for k, v in (params or {}).items()}
-    search: list[Path] = [scene.parent]     # Mitsuba appends the scene's folder
-    refs: list[_Ref] = [_Ref("xml", scene.name, scene, scene, "scene")]
-    pending: list[tuple[str, Path, str]] = []  # (written, source, element), resolved at the end
-
-    def where(source: Path) -> str:
-        return "" if source == scene else f"{os.path.relpath(source, scene.parent)}: "
-
-    def subst(text: str, source: Path, el: ET.Element, parent) -> str:
-        def one(m: re.Match) -> str:
-            if m.group(1) not in values:
-                raise InputError(scene, f"{where(source)}{_describe(el, parent)} uses "
-                                        f"${m.group(1)}, which has no <default> and was not given")
-            return values[m.group(1)]
-        return _PARAM_REF.sub(one, text)
-
-    def resolve(name: str, source: Path) -> Path | None:
-        p = Path(name).expanduser()
-        if p.is_absolute():
-            return p if _exists(p) else None
-        for base in search + [source.parent]:
-            if _exists(base / p):
-                return Path(os.path.abspath(base / p))
-        return None
-
-    def visit(xml_path: Path, depth: int) -> None:
-        if depth > 15:
-            raise InputError(scene, f"{where(xml_path)}<include> nested more than 15 deep")
-        try:
-            root = ET.fromstring(xml_path.read_bytes())
-        except ET.ParseError as exc:
-            raise InputError(scene, f"{where(xml_path)}not well-formed XML ({exc})") from None
-        except OSError as exc:
-            raise InputError(scene, f"{where(xml_path)}cannot read ({exc.strerror or exc})") from None
-        parents = {c: p for p in root.iter() for c in p}
-        for el in root.iter():
-            parent = parents.get(el)
-            if el.tag == "default":
-                name, value = el.get("name"), el.get("value")
-                if name and value is not None:
-                    values.setdefault(name, value)
-            elif el.tag == "path" and el.get("value") is not None:
-                value = subst(el.get("value"), xml_path, el, parent)
-                folder = Path(value).expanduser()
-                if not folder.is_absolute():
-                    folder = xml_path.parent / folder
-                    if not (_exists(folder) and folder.is_dir()):
-                        folder = resolve(value, xml_path) or folder
-                if not (_exists(folder) and folder.is_dir()):
-                    raise InputError(scene, f"{where(xml_path)}<path> folder '{value}' not found")
-                search.insert(0, Path(os.path.abspath(folder)))
-            elif el.tag == "include" and el.get("filename") is not None:
-                written = subst(el.get("filename"), xml_path, el, parent)
-                found = resolve(written, xml_path)
-                if found is None or not found.is_file():
-                    raise InputError(scene, f"{where(xml_path)}included file '{written}' not found "
-                                            f"(looked in {', '.join(map(str, search))})")
-                refs.append(_Ref("xml", written, found, xml_path, "include"))
-                visit(found, depth + 1)
-            elif el.tag == "string" and el.get("name") == "filename" and el.get("value") is not None:
-                pending.append((subst(el.get("value"), xml_path, el, parent), xml_path,
-                                _describe(el, parent)))
-            elif el.get("filename") is not None:
-                pending.append((subst(el.get("filename"), xml_path, el, parent), xml_path,
-                                _describe(el, parent)))
-
-    visit(scene, 0)
-    for written, source, element in pending:  # plugins resolve after all <path>s are known
-        found = resolve(written, source)
-        if found is None or not found.is_file():
-            raise InputError(scene, f"{where(source)}{element} references '{written}', "
-                                    f"which was not found (looked in {', '.join(map(str, search))})")
-        refs.append(_Ref("file", written, found, source, element))
-    return refs
-
-
-def _exists(p: Path) -> bool:
-    try:
-        return p.exists()
-    except (OSError, ValueError):  # a name too long, an embedded NUL
-        return False
-
-
-def _param_text(v: object) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    return str(v)
-
-
-def _sha256_file(path: Path) -> tuple[str, int]:
-    h = hashlib.sha256()
-    n = 0
-    with open(path, "rb") as f:
-        while chunk := f.read(_CHUNK):
-            h.update(chunk)
-            n += len(chunk)
-    return h.hexdigest(), n
-
-
-def scene_fingerprint(scene_path: str | os.PathLike,
-                      params: Mapping[str, object] | None = None) -> str:
-    """SHA-256 (hex) over the scene XML, every file it loads (see :func:`scene_files`) and
-    ``params``.
-
-    Files enter by the name written in the XML and their content, not their absolute path, so
-    two checkouts of one scene share a fingerprint; any byte change in any file changes it.
-    """
-    h = hashlib.sha256(f"localshade-scene-{FORMAT}\0".encode())
-    h.update(canonical_json({k: _param_text(v) for k, v in (params or {}).items()}).encode())
-    for ref in scene_files(scene_path, params):
-        digest, size = _sha256_file(ref.path)
-        h.update(f"\0{ref.kind}\0{ref.written}\0{size}\0{digest}".encode())
-    return h.hexdigest()
-
-
-# ---- keys -----------------------------------------------------------------------------------
-
-def _canon(obj: object) -> object:
-    if obj is None or isinstance(obj, (bool, str, int)):
-        return obj
-    if isinstance(obj, float):
-        if obj != obj or obj in (float("inf"), float("-inf")):
-            raise ValueError(f"cannot hash a non-finite float ({obj})")
-        return obj
-    if isinstance(obj, os.PathLike):
-        return Path(obj).as_posix()
-    if isinstance(obj, Mapping):
-        out = {}
-        for k, v in obj.items():
-            if not isinstance(k, str):
-                raise TypeError(f"keys must be strings, got {type(k).__name__} {k!r}")
-            out[k] = _canon(v)
-        return out
-    if isinstance(obj, (list, tuple)):
-        return [_canon(v) for v in obj]
-    if isinstance(obj, (set, frozenset)):
-        return sorted((_canon(v) for v in obj), key=lambda v: json.dumps(v, sort_keys=True))
-    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
-        return _canon(dataclasses.asdict(obj))
-    if hasattr(obj, "tolist"):  # numpy scalars and arrays
-        return _canon(obj.tolist())
-    raise TypeError(f"cannot put a {type(obj).__name__} into a cache key or meta.json")
-
-
-def canonical_json(obj: object) -> str:
-    """Deterministic JSON: sorted keys, no spaces, tuples as lists, paths as POSIX strings.
-
-    Note ``16`` and ``16.0`` differ: pass integers as integers.
-    """
-    return json.dumps(_canon(obj), sort_keys=True, separators=(",", ":"), ensure_ascii=True,
-                      allow_nan=False)
 
 
 def reference_key(scene_path: str | os.PathLike, settings: Mapping[str, object],
@@ -411,7 +222,7 @@ class ReferenceCache:
         if size != meta.get("bytes"):
             return f"{EXR_NAME} has {size} bytes, {META_NAME} says {meta.get('bytes')}"
         try:
-            digest, _ = _sha256_file(exr)
+            digest, _ = sha256_file(exr)
         except OSError as exc:
             return f"cannot read {EXR_NAME} ({exc})"
         if digest != meta.get("sha256"):
@@ -438,15 +249,6 @@ class ReferenceCache:
                 if problem != "missing":
                     self._discard(key, folder, problem)
         return None
-
-    def meta(self, key: str) -> dict | None:
-        """The provenance of a verified entry, or None."""
-        if self.get(key) is None:
-            return None
-        try:
-            return json.loads((self.folder(key) / META_NAME).read_text("utf-8"))
-        except (OSError, ValueError):
-            return None
 
     def __contains__(self, key: str) -> bool:
         return self.get(key) is not None
@@ -480,7 +282,7 @@ class ReferenceCache:
         and the exception propagates.
         """
         folder = self.folder(key)
-        prov = _canon(dict(provenance))
+        prov = canon(dict(provenance))
         clash = [k for k in _RESERVED if k in prov]  # type: ignore[operator]
         if clash:
             raise ValueError(f"provenance must not set {', '.join(clash)} (the cache writes them)")
@@ -503,7 +305,7 @@ class ReferenceCache:
                 if not exr.is_file():
                     raise RuntimeError(f"cache: the EXR writer wrote nothing to {exr}")
                 _fsync_file(exr)
-                digest, size = _sha256_file(exr)
+                digest, size = sha256_file(exr)
                 now = time.time()
                 meta = {**prov, "format": FORMAT, "key": key, "exr": EXR_NAME, "sha256": digest,
                         "bytes": size, "created_unix": now,
@@ -554,13 +356,18 @@ class ReferenceCache:
 
     # ---- housekeeping -------------------------------------------------------------------
     def prune(self, *, older_than: float | None = None, staging_older_than: float = 86400.0) -> int:
-        """Remove corrupt entries, entries created more than ``older_than`` seconds ago (None:
-        keep all valid ones), staging folders older than ``staging_older_than`` seconds and the
-        trash.  Entries whose writer holds the lock are left alone.  Returns how many entries and
-        staging folders were removed."""
+        """Clean up what killed writers left, and optionally old entries.
+
+        Removes the trash; every staging folder ``<key>.<random>`` whose key no writer holds
+        locked (its writer is gone), and any other staging folder (an update's) older than
+        ``staging_older_than`` seconds; with ``older_than`` (seconds) also the entries created
+        longer ago than that, and corrupt ones (this verifies every entry: slow on a large
+        cache).  Entries whose writer holds the lock are left alone.  Returns how many entries
+        and staging folders were removed.  ``check`` calls it at the start of every run.
+        """
         removed = 0
         now = time.time()
-        for entry in list(self.entries()):
+        for entry in list(self.entries()) if older_than is not None else ():
             with self._lock(entry.key, timeout=0.0) as locked:
                 if not locked:
                     continue
@@ -568,15 +375,20 @@ class ReferenceCache:
                 if problem == "missing":
                     continue
                 created = (entry.meta or {}).get("created_unix")
-                stale = (older_than is not None and isinstance(created, (int, float))
-                         and now - created > older_than)
+                stale = isinstance(created, (int, float)) and now - created > older_than
                 if problem is not None or stale:
                     self._discard(entry.key, entry.folder, problem or "pruned")
                     removed += 1
         if self._staging.is_dir():
             for d in self._staging.iterdir():
+                key = d.name.split(".", 1)[0]
                 with contextlib.suppress(OSError):
-                    if now - d.stat().st_mtime > staging_older_than:
+                    if _KEY.fullmatch(key) and "." in d.name:
+                        with self._lock(key, timeout=0.0) as locked:
+                            if locked:
+                                shutil.rmtree(d, ignore_errors=True)
+                                removed += 1
+                    elif now - d.stat().st_mtime > staging_older_than:
                         shutil.rmtree(d, ignore_errors=True)
                         removed += 1
         if self._trash.is_dir():
