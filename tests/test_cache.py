@@ -207,7 +207,7 @@ def test_put_get_round_trip(tmp_path):
     assert meta["key"] == KEY and meta["settings"] == SETTINGS and meta["versions"] == VERSIONS
     assert meta["scene"] == "/x/main.xml" and meta["bytes"] == 8 and len(meta["sha256"]) == 64
     assert meta["created"].endswith("+00:00")
-    assert cache.meta(KEY)["sha256"] == meta["sha256"]
+    assert json.loads((cache.folder(KEY) / "meta.json").read_text())["sha256"] == meta["sha256"]
     # a second put of a verified key does not render again
     assert cache.put(KEY, writer(b"OTHER", calls), PROV) == exr and len(calls) == 1
     assert exr.read_bytes() == b"EXR-DATA"
@@ -305,8 +305,12 @@ def test_prune(tmp_path):
     stale.mkdir()
     old = time.time() - 3 * 86400
     os.utime(stale, (old, old))
-    assert cache.prune() == 2
-    assert cache.get(KEY) == good and not cache.folder(bad_key).exists() and not stale.exists()
+    fresh = tmp_path / ".staging" / f"{bad_key}.killed"     # a kill -9 a moment ago: no writer holds its lock
+    fresh.mkdir()
+    assert cache.prune() == 2 and not stale.exists() and not fresh.exists()
+    assert cache.folder(bad_key).exists()                   # not verified without verify=True
+    assert cache.prune(verify=True) == 1
+    assert cache.get(KEY) == good and not cache.folder(bad_key).exists()
     assert cache.prune(older_than=0.0) == 1 and cache.get(KEY) is None
 
 

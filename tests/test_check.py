@@ -164,7 +164,7 @@ def test_entries_carry_provenance(suite, cache, capsys):
     assert sorted(m["role"] for m in metas) == ["noise floor", "reference"]
     for m in metas:
         assert m["scene"].endswith("diffuse_point.xml") and m["scene_files"] == ["diffuse_point.xml"]
-        assert m["settings"]["spp"] == 4 and m["settings"]["resolution"] == [32, 32]
+        assert m["resolved"]["spp"] == 4 and m["resolved"]["resolution"] == [32, 32]
         assert m["settings"]["variant"] and m["versions"]["mitsuba"] and m["versions"]["drjit"]
         assert m["sha256"] and m["created"]
 
@@ -281,20 +281,41 @@ def test_report(suite, cache, tmp_path, capsys, monkeypatch):
     assert list((tmp_path / "tmp").iterdir()) == []            # the scratch images are gone
 
 
-def test_bad_case_is_an_error_exit_2(suite, cache, tmp_path, capsys):
+def test_bad_override_refuses_the_suite_before_rendering(suite, cache, tmp_path, capsys, renders):
     text = suite.read_text() + ('\n[[case]]\nname = "typo"\nscene = "diffuse_point.xml"\n'
                                 'set = { shadwos = true }\n[case.fail]\nrelmse = 1\n')
     suite.write_text(text)
     junit = tmp_path / "out.xml"
     rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit)
-    assert rc == 2
-    assert "typo" in out and "ERROR" in out
+    assert rc == 2 and out == "" and renders == [] and not junit.exists()
     assert err.strip().splitlines() == [err.strip()]
-    assert "case 'typo'" in err and "did you mean 'shadows'" in err
+    assert str(suite) in err and "case 'typo' (#3)" in err and "did you mean 'shadows'" in err
+
+
+def test_case_that_raises_is_an_error_record(suite, cache, tmp_path, capsys, monkeypatch):
+    """A reference Mitsuba cannot render (e.g. a bump map over a checkerboard) is an error record:
+    the other case still runs, JUnit has <error>, the JSON says why, the exit status is 2."""
+    real = service.render
+
+    def failing(request, loaded=None):
+        if request.scene.name == "spot_sun.xml":
+            raise RuntimeError("eval_1_grad(): not implemented!\nmore lines")
+        return real(request, loaded)
+
+    monkeypatch.setattr(service, "render", failing)
+    junit, js = tmp_path / "out.xml", tmp_path / "out.json"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit, "--json", js)
+    assert rc == 2
+    assert "ERROR (RuntimeError)" in out and "1 passed, 0 failed, 1 errors" in out
+    assert "case 'textbook-spot': RuntimeError: eval_1_grad(): not implemented!" in err
+    doc = json.loads(js.read_text())
+    assert doc["exit_code"] == 2
+    bad = next(c for c in doc["cases"] if c["name"] == "textbook-spot")
+    assert bad["status"] == "error" and bad["error_type"] == "RuntimeError" and "eval_1_grad" in bad["error"]
     junitparser = pytest.importorskip("junitparser")
-    xml = junitparser.JUnitXml.fromfile(str(junit))
-    ts = next(iter(xml))
-    assert ts.errors == 1 and ts.failures == 1 and ts.tests == 3
+    ts = next(iter(junitparser.JUnitXml.fromfile(str(junit))))
+    assert ts.errors == 1 and ts.failures == 0 and ts.tests == 2
+    assert 'type="localshade.RuntimeError"' in junit.read_text()
 
 
 # ---- processes ------------------------------------------------------------------------------

@@ -193,7 +193,9 @@ def test_cli_report(tmp_path, capsys):
 
 @pytest.fixture(scope="module")
 def study_report(tmp_path_factory):
-    from localshade.study import runner as S
+    from localshade.report.study import write_study_outputs
+    from localshade.study.grid import load_study
+    from localshade.study.runner import run_study
     base = tmp_path_factory.mktemp("evil")
     shutil.copy(DATA / "tiny_sphere.xml", base / "tiny_sphere.xml")
     (base / "s.toml").write_text(f'''
@@ -207,7 +209,7 @@ metrics = ["relmse"]
 [grid]
 "set.ambient_intensity" = [0, 0.5]
 ''')
-    res = S.run_study(S.load_study(base / "s.toml"), base / "out")
+    res = run_study(load_study(base / "s.toml"), base / "out", report=write_study_outputs)
     return res, base / "out"
 
 

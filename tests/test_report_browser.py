@@ -113,7 +113,9 @@ def test_check_report_in_chromium(check_report, tmp_path):
 
 
 def test_study_report_in_chromium(tmp_path):
-    from localshade.study.runner import load_study, run_study
+    from localshade.study.grid import load_study
+    from localshade.report.study import write_study_outputs
+    from localshade.study.runner import run_study
     shutil.copy(DATA / "tiny_sphere.xml", tmp_path / "tiny_sphere.xml")
     (tmp_path / "s.toml").write_text('''
 [study]
@@ -125,6 +127,6 @@ metrics = ["relmse", "flip"]
 [grid]
 "param.alpha" = [0.1, 0.3]
 ''')
-    res = run_study(load_study(tmp_path / "s.toml"), tmp_path / "study")
+    res = run_study(load_study(tmp_path / "s.toml"), tmp_path / "study", report=write_study_outputs)
     dom = check_page(res.report, tmp_path, SHOTS / "study.png", height=2400)
     assert 'class="results"' in dom and "relmse vs param.alpha" in dom

@@ -13,7 +13,9 @@ from pathlib import Path
 
 import pytest
 
-from localshade.study import runner as S
+from localshade.report.study import write_study_outputs
+from localshade.reference.cache import ReferenceCache
+from localshade.study import grid, runner
 from localshade.cli import main
 from localshade.errors import InputError
 
@@ -46,7 +48,10 @@ PARSE_ERRORS = [
     ("[study]\nname='x'\n", ["key 'scenes'", "required"]),
     ("[study]\nname='x'\nscenes=['nope.xml']\n", ["key 'scenes'", "'nope.xml' not found"]),
     (BASE + "resolutoin = '8x8'\n", ["[study] key 'resolutoin'", "did you mean 'resolution'"]),
-    (BASE.replace("spp = 4", "spp = 0"), ["[study] key 'spp'", "must be in 1.."]),
+    (BASE.replace("spp = 4", "spp = 0"), ["[study] key 'spp'", "integer in 1 … 1048576"]),
+    (BASE.replace("spp = 4", "spp = 4294967295"), ["[study] key 'spp'", "1048576"]),
+    (BASE + "seed = 4294967296\n", ["[study] key 'seed'", "2147483647"]),
+    (BASE + "[set]\nattenuation = [true, false, false]\n", ["[set] key 'attenuation'", "no booleans inside"]),
     (BASE.replace("spp = 4", "spp = 'four'"), ["[study] key 'spp'", "must be an integer"]),
     (BASE.replace('"16x16"', '"16by16"'), ["[study] key 'resolution'", "WIDTHxHEIGHT"]),
     (BASE + "reference = 'drect'\n", ["[study] key 'reference'", "did you mean 'direct'"]),
@@ -65,7 +70,7 @@ PARSE_ERRORS = [
     (BASE + "[set]\nshadows = 'maybe'\n", ["[set] key 'shadows'", "true/false"]),
     (BASE + "[grid]\nshading = ['flat']\n'set.shading' = ['phong']\n", ["'set.shading'", "give one"]),
     (BASE + "[study2]\n", ["top level key 'study2'", "did you mean 'study'"]),
-    ("[study\nname=1", ["not valid TOML"]),
+    ("[study\nname=1", ["malformed TOML at line 1"]),
 ]
 
 
@@ -73,7 +78,7 @@ PARSE_ERRORS = [
 def test_parse_errors_name_file_and_key(tmp_path, text, expect):
     p = write_study(tmp_path, text)
     with pytest.raises(InputError) as ei:
-        S.load_study(p)
+        grid.load_study(p)
     msg = str(ei.value)
     assert msg.startswith(str(p)), msg
     assert "\n" not in msg, msg
@@ -92,11 +97,11 @@ def test_parse_grid_forms(tmp_path):
         [params]
         light_x = 0.5
     """)
-    st = S.load_study(p)
+    st = grid.load_study(p)
     assert [a.key for a in st.axes] == ["model", "set.specular", "set.attenuation", "param.alpha"]
     assert [a.numeric for a in st.axes] == [False, False, False, True]
     assert st.metrics == ("relmse", "psnr")
-    cells = S.expand(st)
+    cells = grid.expand(st)
     assert len(cells) == 2 * 2 * 2 * 3
     c = cells[0]
     assert c.model.normalisation == "none" and c.model.attenuation == (1.0, 0.0, 0.1)
@@ -107,13 +112,13 @@ def test_parse_grid_forms(tmp_path):
 
 
 def test_cell_hash_is_content_not_names(tmp_path):
-    a = S.expand(S.load_study(write_study(tmp_path, BASE + "[grid]\nshading = ['flat', 'phong']\n", "a.toml")))
-    b = S.expand(S.load_study(write_study(tmp_path, BASE.replace('"t"', '"other"')
+    a = grid.expand(grid.load_study(write_study(tmp_path, BASE + "[grid]\nshading = ['flat', 'phong']\n", "a.toml")))
+    b = grid.expand(grid.load_study(write_study(tmp_path, BASE.replace('"t"', '"other"')
                                           + "[grid]\n'set.shading' = ['phong', 'flat']\n", "b.toml")))
     assert {c.hash for c in a} == {c.hash for c in b}
     # the scene's content is part of the hash
     (tmp_path / SCENE.name).write_text(SCENE.read_text().replace('value="10"', 'value="11"'))
-    c = S.expand(S.load_study(tmp_path / "a.toml"))
+    c = grid.expand(grid.load_study(tmp_path / "a.toml"))
     assert not {x.hash for x in a} & {x.hash for x in c}
 
 
@@ -149,7 +154,7 @@ class Counter:
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("study") / "out"
-    res = S.run_study(S.load_study(TINY), out)
+    res = runner.run_study(grid.load_study(TINY), out, report=write_study_outputs)
     return res, out
 
 
@@ -178,9 +183,9 @@ def test_grid_2x2_outputs(tiny_run):
     # one JSON (and EXR) per cell, one reference (and noise twin) per $alpha
     assert len(list((out / "cells").glob("*.json"))) == 4
     assert len(list((out / "cells").glob("*.exr"))) == 4
-    assert len(list((out / "references").glob("*.noise.exr"))) == 2
+    assert len(list(ReferenceCache(out / "references").entries())) == 4   # 2 references + 2 noise twins
     rec = json.loads(next((out / "cells").glob("*.json")).read_text())
-    assert rec["format"] == S.FORMAT and rec["comparison"]["metrics"]["relmse"] == rec["metrics"]["relmse"]
+    assert rec["format"] == grid.FORMAT and rec["comparison"]["metrics"]["relmse"] == rec["metrics"]["relmse"]
     # plots: each metric against the one numeric axis
     names = sorted(p.name for p in (out / "plots").glob("*.png"))
     assert names == ["flip_vs_param-alpha.png", "relmse_vs_param-alpha.png", "rmse_vs_param-alpha.png"]
@@ -194,34 +199,34 @@ def test_resume_skips_finished_cells(tiny_run, tmp_path, monkeypatch):
     out = tmp_path / "out"
     shutil.copytree(out0, out)
     count = Counter(monkeypatch)
-    st = S.load_study(TINY)
-    res = S.run_study(st, out, report=False)
+    st = grid.load_study(TINY)
+    res = runner.run_study(st, out, report=False)
     assert (count.local, count.reference) == (0, 0)
     assert res.resumed == 4 and res.rendered["cells"] == 0
     assert _values(out) == _values(out0)
     # one cell lost: only it is rendered again, against the reference kept on disk
     victim = sorted((out / "cells").glob("*.json"))[0]
     victim.unlink()
-    res = S.run_study(st, out, report=False)
+    res = runner.run_study(st, out, report=False)
     assert (count.local, count.reference) == (1, 0)
     assert res.resumed == 3 and res.rendered == {"references": 0, "cells": 1, "ladders": 0}
     assert victim.is_file()
     assert _values(out) == _values(out0)
     # a corrupt cell file is not trusted
     victim.write_text("{ not json")
-    S.run_study(st, out, report=False)
+    runner.run_study(st, out, report=False)
     assert count.local == 2
     # a damaged reference is rendered again (with its noise twin), then the cells that need it
     key = json.loads(victim.read_text())["reference_key"]
     victim.unlink()
-    (out / "references" / f"{key}.exr").write_bytes(b"not an exr")
+    (ReferenceCache(out / "references").folder(key) / "reference.exr").write_bytes(b"not an exr")
     count.local = count.reference = 0
-    S.run_study(st, out, report=False)
+    runner.run_study(st, out, report=False)
     assert (count.local, count.reference) == (1, 2)
     assert _values(out) == _values(out0)
     # --no-resume recomputes everything, each reference once (plus its noise twin)
     count.local = count.reference = 0
-    S.run_study(st, out, resume=False, report=False)
+    runner.run_study(st, out, resume=False, report=False)
     assert (count.local, count.reference) == (4, 4)
 
 
@@ -243,9 +248,9 @@ def test_failing_cell_is_recorded_and_others_finish(tmp_path):
         [grid]
         param.light_x = [0.5, "nan-not-a-number"]
     """)
-    st = S.load_study(p)
+    st = grid.load_study(p)
     with pytest.raises(InputError) as ei:
-        S.run_study(st, tmp_path / "out", report=False)
+        runner.run_study(st, tmp_path / "out", report=False)
     assert "1 of 4 render task(s) failed" in str(ei.value)
     fails = json.loads((tmp_path / "out" / "failures.json").read_text())
     assert fails and all("light_x" in f["task"] for f in fails)
@@ -256,7 +261,7 @@ def test_failing_cell_is_recorded_and_others_finish(tmp_path):
 def test_process_pool_matches_in_process(tiny_run, tmp_path):
     _, out0 = tiny_run
     out = tmp_path / "pool"
-    res = S.run_study(S.load_study(TINY), out, jobs=2, report=False)
+    res = runner.run_study(grid.load_study(TINY), out, jobs=2, report=False)
     assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
     assert _values(out) == _values(out0)
 
@@ -268,11 +273,11 @@ def test_dask_local_cluster(tiny_run, tmp_path):
     out = tmp_path / "dask"
     with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
-        res = S.run_study(S.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
+        res = runner.run_study(grid.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
         assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
         assert _values(out) == _values(out0)
         # resuming through the cluster renders nothing
-        res = S.run_study(S.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
+        res = runner.run_study(grid.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
         assert res.resumed == 4 and res.rendered["cells"] == 0
 
 
@@ -284,7 +289,7 @@ def test_ladder_and_categorical_bars(tmp_path):
         [grid]
         "set.specular" = ["phong", "blinn"]
     """)
-    res = S.run_study(S.load_study(p), tmp_path / "out", report=False)
+    res = runner.run_study(grid.load_study(p), tmp_path / "out", report=lambda r: write_study_outputs(r, html=False))
     assert res.rendered == {"references": 1, "cells": 2, "ladders": 1}
     names = sorted(x.name for x in (tmp_path / "out" / "plots").glob("*.png"))
     assert names == ["ladder_00.png", "relmse_by_cell.png"]

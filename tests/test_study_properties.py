@@ -9,7 +9,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from localshade.errors import InputError
-from localshade.study.runner import expand, parse_study
+from localshade.study.grid import expand, parse_study
 
 DATA = Path(__file__).resolve().parent / "data" / "study"
 STUDY_FILE = DATA / "generated.toml"   # never written: it only anchors the relative scene path

@@ -39,6 +39,9 @@ Example
     name = "spot-textbook"
     scene = "/abs/path/emitter_spot_no_texture.xml"
     model = "textbook"
+    shadows = true
+    unsupported = "mask"        # pixels of BSDFs with no Phong equivalent leave the metrics
+    layers = ["beauty", "diffuse"]
     [case.fail]
     relmse = 0.2                # replaces the default relmse; psnr and pixels are inherited
     psnr = false                # `false` removes an inherited limit
@@ -149,13 +152,11 @@ MASKS = ("coverage", "unsupported")
 #: Layer names ``layers`` accepts, besides ``light_<id>``; ``beauty`` is the Frame's ``""`` layer.
 LAYERS = ("beauty", "ambient", "diffuse", "specular", "albedo", "N", "P", "depth", "variance")
 PIXEL_KEYS = ("abs", "rel", "fraction")
-CASE_KEYS = ("name", "description", "scene", "params", "model", "shading", "specular", "shadows",
-             "set", "spp", "seed", "resolution", "integrator", "unsupported", "layers", "mask",
-             "fail", "warn", "ladder")
+CASE_KEYS = ("name", "description", "scene", "params", "model", "shading", "specular", "shadows", "set", "spp",
+             "seed", "resolution", "integrator", "unsupported", "layers", "mask", "fail", "warn", "ladder")
 TOP_KEYS = ("defaults", "case")
 #: ``set`` keys refused because a case key says the same thing.
-_SET_RESERVED = {"model": "model", "preset": "model", "shading": "shading",
-                 "specular": "specular", "shadows": "shadows"}
+_SET_RESERVED = {"model": "model", "preset": "model", "shading": "shading", "specular": "specular", "shadows": "shadows"}
 
 
 # ---- records --------------------------------------------------------------------------------
@@ -282,8 +283,7 @@ class Suite:
 
 
 def folder_name(name: str) -> str:
-    """The image-folder name of a case: ``name`` with every run of characters other than letters,
-    digits, ``.``, ``_``, ``-`` replaced by ``_`` (``case`` when nothing is left)."""
+    """A case's image folder: runs of characters but ``[A-Za-z0-9._-]`` → ``_`` (else ``case``)."""
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("._") or "case"
 
 
@@ -450,14 +450,10 @@ def _resolve(w: Where, index: int, v: dict, suite: Path) -> Case:
         exists, is_file = scene.exists(), scene.is_file()
     except OSError as exc:  # e.g. a name too long for the file system
         raise w.error("scene", f"cannot use '{scene}' ({exc.strerror or exc})") from None
-    if not exists:
-        raise w.error("scene", f"scene file '{scene}' not found")
-    if not is_file:
-        raise w.error("scene", f"'{scene}' is not a file")
-    unsupported = v.get("unsupported", "error")
-    mask = v.get("mask", ())
-    if unsupported == "mask" and "unsupported" not in mask:
-        mask = tuple(mask) + ("unsupported",)
+    if not (exists and is_file):
+        raise w.error("scene", f"scene file '{scene}' not found" if not exists else f"'{scene}' is not a file")
+    unsupported, mask = v.get("unsupported", "error"), tuple(v.get("mask", ()))
+    mask += ("unsupported",) if unsupported == "mask" and "unsupported" not in mask else ()
     case = Case(
         name=v["name"], scene=scene, index=index,
         description=v.get("description", ""),

@@ -355,19 +355,20 @@ class ReferenceCache:
         shutil.rmtree(dest.parent, ignore_errors=True)
 
     # ---- housekeeping -------------------------------------------------------------------
-    def prune(self, *, older_than: float | None = None, staging_older_than: float = 86400.0) -> int:
+    def prune(self, *, older_than: float | None = None, verify: bool = False,
+              staging_older_than: float = 86400.0) -> int:
         """Clean up what killed writers left, and optionally old entries.
 
         Removes the trash; every staging folder ``<key>.<random>`` whose key no writer holds
         locked (its writer is gone), and any other staging folder (an update's) older than
-        ``staging_older_than`` seconds; with ``older_than`` (seconds) also the entries created
-        longer ago than that, and corrupt ones (this verifies every entry: slow on a large
-        cache).  Entries whose writer holds the lock are left alone.  Returns how many entries
+        ``staging_older_than`` seconds; with ``verify`` the corrupt entries and with
+        ``older_than`` (seconds) also the entries created longer ago than that (both read every
+        entry: slow on a large cache).  Entries whose writer holds the lock are left alone.  Returns how many entries
         and staging folders were removed.  ``check`` calls it at the start of every run.
         """
         removed = 0
         now = time.time()
-        for entry in list(self.entries()) if older_than is not None else ():
+        for entry in list(self.entries()) if verify or older_than is not None else ():
             with self._lock(entry.key, timeout=0.0) as locked:
                 if not locked:
                     continue
@@ -375,7 +376,7 @@ class ReferenceCache:
                 if problem == "missing":
                     continue
                 created = (entry.meta or {}).get("created_unix")
-                stale = isinstance(created, (int, float)) and now - created > older_than
+                stale = older_than is not None and isinstance(created, (int, float)) and now - created > older_than
                 if problem is not None or stale:
                     self._discard(entry.key, entry.folder, problem or "pruned")
                     removed += 1

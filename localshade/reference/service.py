@@ -207,7 +207,10 @@ def obtain(cache: ReferenceCache, request: ReferenceRequest, *, role: str = "ref
         write_exr(p, holder["frame"])
 
     before = len(cache.discarded)
-    path = cache.put(key, writer, provenance(request, role, written_by, fingerprint=fingerprint))
+    prov = provenance(request, role, written_by, fingerprint=fingerprint)
+    if loaded is not None:           # what "the scene's own" resolved to
+        prov["resolved"] = {"spp": int(loaded.spp), "resolution": [int(x) for x in loaded.resolution]}
+    path = cache.put(key, writer, prov)
     reasons += [why for _, why in cache.discarded[before:]]
     status = "rendered"
     frame = holder.get("frame")

@@ -5,13 +5,13 @@ into place, so a reader never sees half a set):
 
 * for every **numeric grid axis** X (all values numbers, at least two distinct) and every study
   metric M: ``<M>_vs_<X>.png`` — M of the beauty against X, one line per combination of the other
-  axes' values (and scenes), at most :data:`~localshade.study.runner.MAX_PLOT_LINES` lines (the title says
+  axes' values (and scenes), at most :data:`MAX_PLOT_LINES` lines (the title says
   how many were left out); a grey dashed line is the noise floor (the worst over the lines shown:
   values below it are indistinguishable from reference noise).  The x axis is logarithmic when all
-  values are > 0 and span a factor ≥ 20 (exponents 1…1000), the y axis when all values are > 0 and
-  span a factor ≥ 100 (PSNR stays linear);
+  values are > 0 and span a factor ≥ 8 (tessellation 8 … 128, exponents 1 … 1000), the y axis
+  when all values are > 0 and span a factor ≥ 100 (PSNR stays linear);
 * when the grid has **no numeric axis**: ``<M>_by_cell.png`` — horizontal bars, one per cell (at
-  most :data:`~localshade.study.runner.MAX_BARS`), noise floor as grey ticks;
+  most :data:`MAX_BARS`), noise floor as grey ticks;
 * with ``ladder = true``: ``ladder_NN.png`` — relMSE of each rung as bars (log scale), the drop
   from one bar to the next is what that term of the local model costs.
 """
@@ -24,7 +24,16 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_plots", "ladder_figure", "slug"]
+from localshade.io.toml_schema import show_value
+from localshade.report.folders import publish_folder
+from localshade.study.grid import as_number
+
+__all__ = ["write_plots", "ladder_figure", "slug", "MAX_PLOT_LINES", "MAX_BARS"]
+
+#: At most this many lines in one axis plot (the title says how many were left out).
+MAX_PLOT_LINES = 8
+#: At most this many bars in a by-cell bar plot.
+MAX_BARS = 40
 
 #: A noise floor more than this factor below every plotted value is stated, not drawn.
 FLOOR_FAR = 1e3
@@ -51,11 +60,10 @@ def _figure(w=6.4, h=4.0):
 
 
 def _label(cell, keys) -> str:
-    from localshade.study.runner import _show_value
     parts = []
     for k in keys:
         v = cell.scene_label if k == "scene" else cell.value(k)
-        parts.append(f"{Path(v).stem if k == 'scene' else k}={_show_value(v)}" if k != "scene"
+        parts.append(f"{Path(v).stem if k == 'scene' else k}={show_value(v)}" if k != "scene"
                      else Path(str(v)).stem)
     return ", ".join(parts)
 
@@ -67,8 +75,7 @@ def _metric_value(rec, metric, key="metrics"):
 
 
 def _constants(study) -> str:
-    from localshade.study.runner import _show_value
-    parts = [f"{a.key}={_show_value(a.values[0])}" for a in study.axes if len(a.values) == 1]
+    parts = [f"{a.key}={show_value(a.values[0])}" for a in study.axes if len(a.values) == 1]
     if len(study.scenes) == 1:
         parts.insert(0, Path(study.scene_labels[0]).name)
     return ", ".join(parts)
@@ -77,7 +84,6 @@ def _constants(study) -> str:
 def write_plots(res) -> list[dict]:
     """Write every plot of ``res`` (a :class:`~localshade.study.runner.StudyResult`); return
     ``[{"path": "plots/…png", "title": str, "kind": "axis" | "bars" | "ladder"}]``."""
-    from localshade.report.html import publish_folder
     out = Path(res.out)
     staging = Path(tempfile.mkdtemp(prefix=".plots-", dir=out))
     try:
@@ -93,7 +99,6 @@ def write_plots(res) -> list[dict]:
 
 def _axis_plots(res, folder: Path) -> list[dict]:
     from localshade.measure import metrics as M
-    from localshade.study.runner import MAX_PLOT_LINES
     study = res.study
     made = []
     numeric = [a for a in study.axes if a.numeric]
@@ -167,14 +172,12 @@ def _axis_plots(res, folder: Path) -> list[dict]:
 
 
 def _as_x(v) -> float:
-    from localshade.study.runner import _as_number
-    x = _as_number(v)
+    x = as_number(v)
     return math.nan if x is None else x
 
 
 def _bar_plots(res, folder: Path) -> list[dict]:
     from localshade.measure import metrics as M
-    from localshade.study.runner import MAX_BARS
     study = res.study
     keys = (["scene"] if len(study.scenes) > 1 else []) + [a.key for a in study.axes if len(a.values) > 1]
     done = [(c, res.records[c.hash]) for c in res.cells if c.hash in res.records][:MAX_BARS]
