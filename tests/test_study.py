@@ -297,3 +297,35 @@ def test_ladder_and_categorical_bars(tmp_path):
     assert lad["rungs"][0]["name"] == "textbook" and lad["rungs"][-1]["name"] == "+ shadows"
     rows = list(csv.DictReader(open(tmp_path / "out" / "results.csv", newline="")))
     assert all(r["noise_floor"] == "" for r in rows)
+
+
+# ---- one reference service: study and check agree ---------------------------------------------
+
+def test_study_and_check_share_the_reference_of_a_tessellated_sphere(tmp_path, capsys):
+    """The same settings give the same reference key and the same relMSE in a study cell and in a
+    check case — with the sphere tessellated, where the study's reference used to be the analytic
+    sphere (relMSE 0.089 against check's 2.5e-15)."""
+    from localshade.ci.check import run_case
+    from localshade.ci.suite import load_suite, reference_request
+    from localshade.reference.service import request_key
+    p = write_study(tmp_path, BASE + 'model = "physical"\n[set]\ntessellate = 8\nshadows = true\n')
+    study = grid.load_study(p)
+    (cell,) = grid.expand(study)
+    suite = tmp_path / "suite.toml"
+    suite.write_text('[[case]]\nname = "ball"\nscene = "tiny_sphere.xml"\nspp = 4\nresolution = "16x16"\n'
+                     'shadows = true\nset = { tessellate = 8 }\n[case.fail]\nrelmse = 1\n')
+    (case,) = load_suite(suite).cases
+    assert cell.request == reference_request(case) and cell.request.tessellate == 8
+    assert cell.reference_key == request_key(reference_request(case))
+    cache = tmp_path / "cache"
+    res = runner.run_study(study, tmp_path / "out", cache=cache)
+    checked = run_case(case, cache=cache)
+    assert checked.status == "pass", checked.error
+    assert [u.status for u in checked.references] == ["hit", "hit"]      # the study's references
+    study_relmse = res.records[cell.hash]["metrics"]["relmse"]
+    check_relmse = checked.comparison["metrics"]["relmse"]
+    print(f"study relMSE {study_relmse!r}, check relMSE {check_relmse!r}")
+    assert study_relmse == check_relmse
+    # the key sees the tessellation: the analytic sphere's reference is another entry
+    import dataclasses
+    assert request_key(dataclasses.replace(cell.request, tessellate=0)) != cell.reference_key

@@ -30,7 +30,7 @@ except ModuleNotFoundError:  # Python 3.10
 from localshade.errors import InputError
 
 __all__ = ["Where", "read_toml", "loads", "toml_type", "show", "show_value", "suggest", "one_of", "flatten",
-           "string", "enum", "boolean", "integer", "number", "names", "table", "override_value", "SCALARS", "MAX_DEPTH"]
+           "string", "enum", "boolean", "number", "names", "table", "override_value", "SCALARS", "MAX_DEPTH"]
 
 #: The TOML scalar types (as Python types) a scene parameter or override may take.
 SCALARS = (str, int, float, bool)
@@ -186,20 +186,15 @@ def enum(w: Where, key: str, v: object, choices: tuple[str, ...]) -> str:
     return v
 
 
+def _typed(w: Where, key: str, v: object, ok: bool, what: str):
+    if not ok:
+        raise w.error(key, f"must be {what}, got {toml_type(v)} {show(v)}")
+    return v
+
+
 def boolean(w: Where, key: str, v: object) -> bool:
     """``true`` or ``false``."""
-    if not isinstance(v, bool):
-        raise w.error(key, f"must be a boolean (true or false), got {toml_type(v)} {show(v)}")
-    return v
-
-
-def integer(w: Where, key: str, v: object, lo: int, hi: int) -> int:
-    """An integer in ``lo … hi`` (booleans are not integers)."""
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise w.error(key, f"must be an integer >= {lo}, got {toml_type(v)} {show(v)}")
-    if not lo <= v <= hi:
-        raise w.error(key, f"must be an integer in {lo} … {hi}, got {v}")
-    return v
+    return _typed(w, key, v, isinstance(v, bool), "a boolean (true or false)")
 
 
 def number(w: Where, key: str, v: object, *, hi: float | None = None) -> float:
@@ -220,9 +215,7 @@ def number(w: Where, key: str, v: object, *, hi: float | None = None) -> float:
 
 def table(w: Where, key: str, v: object) -> dict:
     """A TOML table."""
-    if not isinstance(v, dict):
-        raise w.error(key, f"must be a table, got {toml_type(v)} {show(v)}")
-    return v
+    return _typed(w, key, v, isinstance(v, dict), "a table")
 
 
 def names(w: Where, key: str, v: object, valid: tuple[str, ...], *,
