@@ -480,3 +480,47 @@ def test_pytest_plugin_does_not_import_mitsuba_without_a_suite(pytester):
     """)
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
     result.assert_outcomes(passed=1)
+
+
+def test_huge_resolution_blames_the_suite_file_and_case(tmp_path, capsys, renders):
+    shutil.copy(DATA / "diffuse_point.xml", tmp_path / "diffuse_point.xml")
+    suite = tmp_path / "s.toml"
+    suite.write_text('[[case]]\nname = "huge"\nscene = "diffuse_point.xml"\nresolution = "60000x60000"\n'
+                     '[case.fail]\nrelmse = 1\n')
+    rc, out, err = _check(capsys, suite, "--cache", tmp_path / "cache")
+    assert rc == 2 and renders == []
+    line = err.strip()
+    assert line.count("\n") == 0 and "--resolution" not in line
+    assert f"{suite}: case 'huge' (#1): key 'resolution'" in line and "lower the resolution" in line
+
+
+def test_report_equal_to_images_is_refused_before_rendering(suite, cache, tmp_path, capsys, renders):
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--report", tmp_path / "r", "--images", tmp_path / "r")
+    assert rc == 2 and renders == [] and not (tmp_path / "r").exists()
+    assert "--images must not be the --report folder" in err
+
+
+def test_departures_are_carried_and_a_vacuous_comparison_fails(suite, cache, tmp_path, capsys, monkeypatch):
+    """Comparison.departures become `departure:` lines on stderr, JSON and JUnit entries; a
+    vacuous comparison (here: made so by the wrapper) fails the case with the reason."""
+    import localshade.measure.compare as compare_mod
+    real = compare_mod.compare_frames
+
+    def recorded(*a, **k):
+        cmp = real(*a, **k)
+        cmp.departures = [{"object": "spot 'proj'", "status": "approximate", "detail": "projection texture ignored",
+                           "why": "no local equivalent"}]
+        cmp.lit_pixels = 0
+        return cmp
+
+    monkeypatch.setattr(compare_mod, "compare_frames", recorded)
+    junit, js = tmp_path / "j.xml", tmp_path / "c.json"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "-k", "exact", "--junit", junit, "--json", js)
+    assert rc == 1
+    assert "departure: exact-shadows: spot 'proj': approximate (projection texture ignored; no local equivalent)" in err
+    assert "FAIL     exact-shadows: vacuous comparison: the reference and the local render are zero" in out
+    case = json.loads(js.read_text())["cases"][0]
+    assert case["status"] == "fail" and case["vacuous"].startswith("the reference and the local render are zero")
+    assert case["departures"] == ["spot 'proj': approximate (projection texture ignored; no local equivalent)"]
+    xml = junit.read_text()
+    assert 'name="departure" value="spot' in xml and "vacuous comparison" in xml

@@ -329,3 +329,16 @@ def test_study_and_check_share_the_reference_of_a_tessellated_sphere(tmp_path, c
     # the key sees the tessellation: the analytic sphere's reference is another entry
     import dataclasses
     assert request_key(dataclasses.replace(cell.request, tessellate=0)) != cell.reference_key
+
+
+def test_unreachable_scheduler_leaves_no_folder(tmp_path, monkeypatch):
+    distributed = pytest.importorskip("distributed")
+
+    def refuse(*a, **k):
+        raise OSError("Timed out trying to connect to tcp://127.0.0.1:1")
+
+    monkeypatch.setattr(distributed, "Client", refuse)
+    out = tmp_path / "out"
+    with pytest.raises(InputError) as ei:
+        runner.run_study(grid.load_study(TINY), out, scheduler="tcp://127.0.0.1:1")
+    assert str(ei.value).startswith("--scheduler: cannot connect") and not out.exists()

@@ -221,7 +221,8 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
             res.images = _write_images(Path(out_dir), case, reference, local, cmp, res.references[0].path)
     except InputError as exc:
         res.status, res.error_type = ERROR, type(exc).__name__
-        res.error = f"case '{case.name}': {exc}"
+        named = case.suite is not None and str(exc).startswith(str(case.suite))   # names file and case already
+        res.error = str(exc) if named else f"case '{case.name}': {exc}"
     except Exception as exc:  # noqa: BLE001 - a case that raises is an error record; the others run
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         res.status, res.error_type = ERROR, type(exc).__name__
