@@ -26,12 +26,14 @@ LADDER_RES, LADDER_SPP = (128, 96), 4
 
 
 def run_studies():
-    from localshade.study.runner import load_study, run_study
+    from localshade.report.study import write_study_outputs
+    from localshade.study.grid import load_study
+    from localshade.study.runner import run_study
     out = {}
     for toml in sorted((HERE / "studies").glob("*.toml")):
         study = load_study(toml)
         t = time.time()
-        res = run_study(study, HERE / "studies" / toml.stem, report=True)
+        res = run_study(study, HERE / "studies" / toml.stem, report=write_study_outputs)
         print(f"study {toml.stem}: {len(res.cells)} cells in {time.time() - t:.0f} s", flush=True)
         out[toml.stem] = res
     return out

@@ -432,6 +432,7 @@ def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-W", "ignore::DeprecationWarning")
     result.assert_outcomes(passed=1, failed=1, warnings=2)
     result.stdout.fnmatch_lines([
+        "localshade suites: files named localshade_*.toml or *.localshade.toml under the paths",
         "*localshade case 'textbook-spot'*exceeded its fail limits*",
         "*case*metric*value*limit*noise floor*verdict*",
         "*textbook-spot*relmse*0.6*<= 0.01*FAIL*",
@@ -469,6 +470,28 @@ def test_pytest_plugin_bad_suite_is_a_collection_error(pytester, how):
     result.assert_outcomes(errors=1)
     result.stdout.fnmatch_lines([f"*localshade: *{name}.toml: case 'x' (#1): key 'scene'*not found*",
                                  "*Interrupted: 1 error during collection*"])
+
+
+def test_pytest_plugin_case_that_cannot_run_is_an_error(pytester, cache, monkeypatch):
+    """As in ``localshade check``: a case that cannot run is an error (JUnit <error>), not a failure."""
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    shutil.copy(DATA / "diffuse_point.xml", pytester.path / "diffuse_point.xml")
+    pytester.makefile(".toml", localshade_err='[[case]]\nname = "nolayer"\nscene = "diffuse_point.xml"\n'
+                                              'layers = ["light_nope"]\n[case.fail]\nrelmse = 1\n')
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--junitxml", "j.xml")
+    result.assert_outcomes(errors=1)
+    result.stdout.fnmatch_lines(["*CaseError: InputError: case 'nolayer': layer 'light_nope'*"])
+    xml = (pytester.path / "j.xml").read_text()
+    assert "<error" in xml and "<failure" not in xml
+
+
+def test_pytest_plugin_says_why_ini_suites_are_not_collected(pytester):
+    pytester.makeini("[pytest]\nlocalshade_suite = ci.toml\n")
+    pytester.makepyfile(test_plain="def test_plain():\n    pass\n")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "test_plain.py")
+    result.assert_outcomes(passed=1)
+    result.stdout.fnmatch_lines(["localshade: the ini option localshade_suite is not collected: positional "
+                                 "arguments were given*"])
 
 
 def test_pytest_plugin_does_not_import_mitsuba_without_a_suite(pytester):

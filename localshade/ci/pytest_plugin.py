@@ -36,6 +36,7 @@ SUITE_PATTERNS = ("localshade_*.toml", "*.localshade.toml")
 DEFAULT_OUT = ".localshade-failures"
 _EXPLICIT = pytest.StashKey[list]()
 _SEEN = pytest.StashKey[set]()
+_WHY = pytest.StashKey[str]()
 
 
 class LocalshadeWarning(UserWarning):
@@ -80,6 +81,24 @@ def pytest_configure(config):
         explicit += [Path(os.path.abspath(p)) for p in config.getini("localshade_suite")]
     config.stash[_EXPLICIT] = list(dict.fromkeys(explicit))
     config.stash[_SEEN] = set()
+    config.stash[_WHY] = ("" if default_args or not config.getini("localshade_suite") else
+                          "the ini option localshade_suite is not collected: positional arguments were given "
+                          "(run pytest without them, or pass --localshade-suite PATH)")
+
+
+def pytest_report_header(config):
+    """Say which suite files are collected and why (and why the ini suites are not, when not)."""
+    lines = []
+    explicit = config.stash.get(_EXPLICIT, [])
+    if explicit:
+        lines.append("localshade suites: " + ", ".join(str(p) for p in explicit)
+                     + " (--localshade-suite / ini localshade_suite), plus any "
+                     + " or ".join(SUITE_PATTERNS) + " under the paths")
+    else:
+        lines.append("localshade suites: files named " + " or ".join(SUITE_PATTERNS) + " under the paths")
+    if config.stash.get(_WHY, ""):
+        lines.append("localshade: " + config.stash[_WHY])
+    return lines
 
 
 def _path_setting(config, name: str) -> Path | None:
