@@ -283,6 +283,8 @@ def test_metric_names_agree_with_metrics_module():
     ('[[case]]\nname = "a"\nscene = "sub"', ["key 'scene'", "not a file"]),
     ('[[case]]\nname = "a"\nscene = "' + "x" * 5000 + '"', ["key 'scene'", "cannot use"]),
     (CASE + CASE, ["case 'a' (#2)", "key 'name'", "duplicate name 'a' (also case #1)"]),
+    (CASE.replace('"a"', '"x y"') + CASE.replace('"a"', '"x/y"'),
+     ["case 'x/y' (#2)", "key 'name'", "image folder 'x_y' is also that of case 'x y' (#1)", "rename one"]),
     ('[defaults]\nname = "x"\n' + CASE, ["[defaults]: key 'name'", "cannot have a default"]),
     ("[defaults]\nshading = 1\n" + CASE, ["[defaults]: key 'shading'", "integer"]),
     # structure
