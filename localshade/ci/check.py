@@ -56,7 +56,7 @@ from typing import Callable, Iterable
 
 from localshade.io import atomic
 from localshade.io.jsonio import jsonable
-from localshade.errors import InputError
+from localshade.errors import InputError, RuntimeSetupError
 from localshade.reference import service
 from localshade.reference.cache import ReferenceCache, current_versions
 from localshade.reference.fingerprint import scene_fingerprint
@@ -171,7 +171,8 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
     ``rel.Y``, ``relmse.Y``, ``flip.Y``, ``excluded.Y``) into ``out_dir/<case folder>/``.
     ``keep_frames``: keep the frames and the Comparison in :attr:`CaseResult.frames` (for a report).
     Any exception but Ctrl-C is recorded: :class:`~localshade.errors.InputError` as bad input, any
-    other with its class name and first line (and its traceback in the log of a worker).
+    other with its class name and first line (its traceback in :attr:`CaseResult.traceback`, the
+    JSON); a :class:`~localshade.errors.RuntimeSetupError` (no libLLVM, no variant) ends the run.
     """
     if images not in IMAGES:
         raise ValueError(f"images must be one of {IMAGES}, got {images!r}")
@@ -223,11 +224,13 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
         res.status, res.error_type = ERROR, type(exc).__name__
         named = case.suite is not None and str(exc).startswith(str(case.suite))   # names file and case already
         res.error = str(exc) if named else f"case '{case.name}': {exc}"
+    except RuntimeSetupError:
+        raise
     except Exception as exc:  # noqa: BLE001 - a case that raises is an error record; the others run
         first = str(exc).strip().splitlines()[0] if str(exc).strip() else ""
         res.status, res.error_type = ERROR, type(exc).__name__
         res.error = f"case '{case.name}': {type(exc).__name__}: {first or 'no message'}"
-        res.warnings.append("traceback: " + " | ".join(traceback.format_exception(exc)[-3:]).replace("\n", " "))
+        res.traceback = "".join(traceback.format_exception(exc))
     res.seconds = time.monotonic() - t0
     return res
 

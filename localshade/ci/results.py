@@ -101,6 +101,8 @@ class CaseResult:
     error_type: str | None = None
     departures: list[str] = field(default_factory=list)
     vacuous: str | None = None
+    #: the traceback of an exception other than InputError (a bug, or Mitsuba refusing the scene)
+    traceback: str | None = None
     frames: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -153,7 +155,7 @@ class CaseResult:
             "name": self.name, "description": self.description, "scene": self.scene,
             "status": self.status, "seconds": self.seconds, "error": self.error,
             "error_type": self.error_type, "failures": list(self.failures), "warnings": list(self.warnings),
-            "departures": list(self.departures), "vacuous": self.vacuous,
+            "departures": list(self.departures), "vacuous": self.vacuous, "traceback": self.traceback,
             "rows": [r.to_dict() for r in self.rows],
             "references": [dataclasses.asdict(r) for r in self.references],
             "images": dict(self.images), "comparison": self.comparison,
