@@ -547,3 +547,18 @@ def test_departures_are_carried_and_a_vacuous_comparison_fails(suite, cache, tmp
     assert case["departures"] == ["spot 'proj': approximate (projection texture ignored; no local equivalent)"]
     xml = junit.read_text()
     assert 'name="departure" value="spot' in xml and "vacuous comparison" in xml
+
+
+def test_report_outputs_name_only_files_that_exist(suite, cache, tmp_path, capsys):
+    """With --report the JSON and JUnit name no scratch file (the report takes the frames in
+    memory): every path they name exists after the run (issue #15, item 1)."""
+    js, junit, rep = tmp_path / "c.json", tmp_path / "j.xml", tmp_path / "rep"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--report", rep, "--json", js, "--junit", junit)
+    assert rc == 1 and (rep / "index.html").is_file()
+    doc = json.loads(js.read_text())
+    paths = [p for c in doc["cases"] for p in list(c["images"].values()) + [r["path"] for r in c["references"]]]
+    paths += [doc["cache"]["root"]]
+    assert paths and all(Path(p).exists() for p in paths), [p for p in paths if not Path(p).exists()]
+    assert "localshade-check-" not in js.read_text() + junit.read_text() + out
+    html = (rep / "index.html").read_text()
+    assert html.count('class="metrics"') == 2 and "error-flip.png" in html
