@@ -562,3 +562,21 @@ def test_report_outputs_name_only_files_that_exist(suite, cache, tmp_path, capsy
     assert "localshade-check-" not in js.read_text() + junit.read_text() + out
     html = (rep / "index.html").read_text()
     assert html.count('class="metrics"') == 2 and "error-flip.png" in html
+
+
+def test_check_and_compare_measure_the_same_pixels_by_default(suite, cache, tmp_path, capsys):
+    """One default (issue #15, item 2): a suite case without ``mask`` leaves out the background
+    (coverage A < 0.5) as ``localshade compare`` does, so both give the same number on one pair."""
+    suite.write_text("\n".join(l for l in suite.read_text().splitlines() if not l.startswith("mask")) + "\n")
+    js, images = tmp_path / "c.json", tmp_path / "img"
+    rc, _, _ = _check(capsys, suite, "--cache", cache, "-k", "textbook", "--json", js, "--images", images)
+    assert rc == 1
+    case = json.loads(js.read_text())["cases"][0]
+    m = tmp_path / "m.json"
+    assert main(["compare", case["images"]["reference"], case["images"]["local"], "--json", str(m)]) == 0
+    capsys.readouterr()
+    doc = json.loads(m.read_text())
+    ours, theirs = case["comparison"]["metrics"]["relmse"], doc["metrics"]["relmse"]
+    print("check relMSE", ours, "compare relMSE", theirs)
+    assert ours == theirs and case["comparison"]["mask"]["compared"] == doc["mask"]["compared"]
+    assert case["comparison"]["mask"]["compared"] < case["comparison"]["mask"]["pixels"]   # background left out

@@ -98,7 +98,8 @@ def test_minimal_case_gets_documented_defaults(root):
     assert case == S.Case(name="a", scene=root / "scene.xml", index=1)
     assert (case.model, case.shading, case.specular, case.shadows) == ("physical", "phong", None, None)
     assert (case.spp, case.seed, case.resolution, case.integrator) == (None, 0, None, "direct")
-    assert (case.unsupported, case.layers, case.mask) == ("error", ("beauty",), ())
+    assert (case.unsupported, case.layers, case.mask) == ("error", ("beauty",), ("coverage",))
+    assert parse(root, CASE + "mask = []").cases[0].mask == ()          # every pixel
     assert not case.fail and not case.warn and case.overrides == {} and case.params == {}
 
 
@@ -454,7 +455,7 @@ def _expected(doc: dict, root: Path) -> list[S.Case] | str:
         res = v.get("resolution")
         if isinstance(res, str):
             res = tuple(int(n) for n in res.split("x"))
-        mask = tuple(v.get("mask", ()))
+        mask = tuple(v.get("mask", ("coverage",)))
         if v.get("unsupported") == "mask" and "unsupported" not in mask:
             mask += ("unsupported",)
         scene = v["scene"]

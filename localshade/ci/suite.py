@@ -81,8 +81,9 @@ key              type                meaning (default)
                                      ``beauty`` (the Frame's ``""`` layer), ``ambient``,
                                      ``diffuse``, ``specular``, ``albedo``, ``N``, ``P``,
                                      ``depth``, ``variance``, ``light_<id>`` (``["beauty"]``)
-``mask``         array of strings    pixels left out of every metric: ``"coverage"`` (no
-                                     geometry hit), ``"unsupported"`` (``[]``)
+``mask``         array of strings    pixels left out of every metric: ``"coverage"`` (A < 0.5:
+                                     background), ``"unsupported"`` (``["coverage"]``, the
+                                     default of ``compare``; ``[]`` measures every pixel)
 ``fail``         table               limits whose violation fails the case (``{}``)
 ``warn``         table               limits whose violation is reported only (``{}``)
 ``ladder``       boolean             also run the exactness ladder against the case's reference
@@ -245,7 +246,7 @@ class Case:
     params: dict = field(default_factory=dict, hash=False)
     overrides: dict = field(default_factory=dict, hash=False)
     layers: tuple[str, ...] = ("beauty",)
-    mask: tuple[str, ...] = ()
+    mask: tuple[str, ...] = ("coverage",)
     fail: Thresholds = Thresholds()
     warn: Thresholds = Thresholds()
     ladder: bool = False
@@ -452,7 +453,7 @@ def _resolve(w: Where, index: int, v: dict, suite: Path) -> Case:
         raise w.error("scene", f"cannot use '{scene}' ({exc.strerror or exc})") from None
     if not (exists and is_file):
         raise w.error("scene", f"scene file '{scene}' not found" if not exists else f"'{scene}' is not a file")
-    unsupported, mask = v.get("unsupported", "error"), tuple(v.get("mask", ()))
+    unsupported, mask = v.get("unsupported", "error"), tuple(v.get("mask", ("coverage",)))
     mask += ("unsupported",) if unsupported == "mask" and "unsupported" not in mask else ()
     case = Case(
         name=v["name"], scene=scene, index=index,
