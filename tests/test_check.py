@@ -440,6 +440,7 @@ def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
         "*local: *localshade_demo*textbook-spot*local.exr*",
         "*LocalshadeWarning: exact-shadows: warn limit: psnr*",
     ])
+    result.stdout.fnmatch_lines(["*localshade_demo.toml:8: LocalshadeWarning: exact-shadows*"])   # the case's line
     out = pytester.path / ".localshade-failures" / "localshade_demo" / "textbook-spot"
     assert sorted(p.name for p in out.iterdir()) == ["error.exr", "local.exr", "reference.exr"]
     assert "error.Y" in read_exr(out / "error.exr").channels

@@ -197,10 +197,22 @@ class CaseItem(pytest.Item):
             self.user_properties.append((f"localshade.{row.name}", row.value))
         if res.status == PASS:          # a failure's message is the table already
             self.add_report_section("call", "localshade", format_case(res))
-        for w in res.warnings:
-            warnings.warn(LocalshadeWarning(f"{self.case.name}: {w}"), stacklevel=1)
+        line = self._line()
+        for w in res.warnings:   # pointing at the suite file and the case, not at this plugin
+            warnings.warn_explicit(LocalshadeWarning(f"{self.case.name}: {w}"), LocalshadeWarning,
+                                   filename=str(self.path), lineno=line)
         if res.status == FAIL:
             raise CaseFailed(res)
+
+    def _line(self) -> int:
+        """The line of the suite file where this case's ``name`` is written (1 when not found)."""
+        import re
+        try:
+            lines = Path(self.path).read_text(encoding="utf-8").splitlines()
+        except OSError:
+            return 1
+        pat = re.compile(r"""\s*name\s*=\s*(["'])""" + re.escape(self.case.name) + r"\1")
+        return next((i for i, text in enumerate(lines, 1) if pat.match(text)), 1)
 
     def repr_failure(self, excinfo, style=None):
         from localshade.ci.table import format_case
