@@ -124,12 +124,14 @@ import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Iterator
+from typing import Iterable, Iterator, get_args
 
 from localshade.errors import InputError
 from localshade.io import toml_schema as schema
 from localshade.io.toml_schema import Where, show
 from localshade.limits import check_seed, check_spp
+from localshade.local.config import PRESETS, Shading, Specular
+from localshade.reference.service import INTEGRATORS
 from localshade.scene.loading import parse_resolution
 from localshade.ci.judge import higher_is_better, pixels_label, violates
 
@@ -144,10 +146,7 @@ __all__ = [
 METRICS = ("mae", "rmse", "relmse", "smape", "psnr", "max_abs", "p99_abs", "flip")
 #: Metrics for which a larger value is better: their limit is a minimum.
 HIGHER_IS_BETTER = frozenset(m for m in METRICS if higher_is_better(m))
-MODELS = ("textbook", "physical")
-SHADINGS = ("unlit", "flat", "gouraud", "phong")
-SPECULARS = ("phong", "blinn", "none")
-INTEGRATORS = ("direct", "path")
+MODELS, SHADINGS, SPECULARS = tuple(PRESETS), get_args(Shading), get_args(Specular)   # declared in local.config
 UNSUPPORTED = ("error", "mask")
 MASKS = ("coverage", "unsupported")
 #: Layer names ``layers`` accepts, besides ``light_<id>``; ``beauty`` is the Frame's ``""`` layer.

@@ -29,9 +29,11 @@ from localshade.limits import MAX_SEED
 from localshade.reference.cache import ReferenceCache, current_versions, reference_key
 from localshade.reference.fingerprint import param_text, scene_files, scene_fingerprint
 
-__all__ = ["NOISE_SEED_OFFSET", "noise_seed", "ReferenceRequest", "ReferenceUse", "request_key", "provenance",
+__all__ = ["INTEGRATORS", "NOISE_SEED_OFFSET", "noise_seed", "ReferenceRequest", "ReferenceUse", "request_key", "provenance",
            "load", "render", "obtain", "store", "evict"]
 
+#: The reference integrators a request may name (Mitsuba's ``direct``, or ``path`` for global illumination).
+INTEGRATORS = ("direct", "path")
 #: The noise-floor reference is rendered at seed + 1 (seed − 1 when seed + 1 is out of range).
 NOISE_SEED_OFFSET = 1
 

@@ -12,23 +12,23 @@ import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, get_args
 
 from localshade.errors import InputError
 from localshade.io.toml_schema import Where, flatten, override_value, read_toml, show_value, suggest, toml_type
 from localshade.limits import check_seed, check_spp
-from localshade.local.config import PRESETS, LocalModel, apply_overrides, preset
+from localshade.local.config import PRESETS, LocalModel, Shading, apply_overrides, preset
 from localshade.reference.fingerprint import canonical_json, param_text, scene_files
-from localshade.reference.service import ReferenceRequest, request_key
+from localshade.reference.service import INTEGRATORS, ReferenceRequest, request_key
 
 __all__ = ["Axis", "Cell", "Study", "load_study", "parse_study", "expand", "DEFAULT_METRICS", "FORMAT"]
 
 #: Bumped when a cell record or the cell-hash recipe changes (2: the reference service's keys).
 FORMAT = 2
 DEFAULT_METRICS = ("relmse", "rmse", "flip")
-SHADINGS = ("unlit", "flat", "gouraud", "phong")
+SHADINGS = get_args(Shading)
 LADDER_SHADINGS = ("flat", "gouraud", "phong")
-REFERENCES = ("direct", "path")
+REFERENCES = INTEGRATORS
 TOP_KEYS = ("study", "grid", "set", "params", "scenes", "metrics")
 STUDY_KEYS = ("name", "description", "scenes", "spp", "seed", "resolution", "reference", "model", "metrics",
               "layers", "noise_floor", "ladder", "unsupported", "save_images", "report_cases")
