@@ -581,3 +581,13 @@ def test_check_and_compare_measure_the_same_pixels_by_default(suite, cache, tmp_
     print("check relMSE", ours, "compare relMSE", theirs)
     assert ours == theirs and case["comparison"]["mask"]["compared"] == doc["mask"]["compared"]
     assert case["comparison"]["mask"]["compared"] < case["comparison"]["mask"]["pixels"]   # background left out
+
+
+def test_reference_service_for_the_ladder_shares_check_entries(suite, cache, capsys, renders):
+    """``service.reference_frame`` (what ladder and demo call) finds the entry check stored."""
+    _check(capsys, suite, "--cache", cache, "-k", "exact")
+    renders.clear()
+    frame, use = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, cache=cache)
+    assert use.status == "hit" and renders == [] and frame.size == (32, 32)
+    frame2, use2 = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, seed=7, cache=cache)
+    assert use2.status == "rendered" and renders == [("diffuse_point.xml", 7)]

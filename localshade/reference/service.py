@@ -30,7 +30,7 @@ from localshade.reference.cache import ReferenceCache, current_versions, referen
 from localshade.reference.fingerprint import param_text, scene_files, scene_fingerprint
 
 __all__ = ["INTEGRATORS", "NOISE_SEED_OFFSET", "noise_seed", "ReferenceRequest", "ReferenceUse", "request_key", "provenance",
-           "load", "render", "obtain", "store", "evict"]
+           "load", "render", "obtain", "store", "evict", "reference_frame"]
 
 #: The reference integrators a request may name (Mitsuba's ``direct``, or ``path`` for global illumination).
 INTEGRATORS = ("direct", "path")
@@ -222,3 +222,16 @@ def obtain(cache: ReferenceCache, request: ReferenceRequest, *, role: str = "ref
             frame, status = render(request, loaded), "uncached"
     frame.attributes["source"] = str(path)
     return frame, ReferenceUse(role, request.seed, key, status, str(path), "; ".join(reasons) or None)
+
+
+def reference_frame(scene, *, params: Mapping | None = None, spp: int | None = None, seed: int = 0,
+                    resolution=None, integrator: str = "direct", tessellate: int = 0,
+                    cache: ReferenceCache | str | os.PathLike | None = None, loaded=None,
+                    written_by: str = "ladder"):
+    """The reference Frame of a scene through the cache (``cache``: a ReferenceCache, a folder,
+    or None for the default cache folder) — what ``ladder`` and ``demo`` call; the same key as
+    ``check`` and ``study`` for the same settings.  Returns ``(frame, ReferenceUse)``."""
+    request = ReferenceRequest.of(scene, params, spp=spp, seed=seed, resolution=resolution,
+                                  integrator=integrator, tessellate=int(tessellate or 0))
+    cache = cache if isinstance(cache, ReferenceCache) else ReferenceCache(cache)
+    return obtain(cache, request, loaded=loaded, written_by=written_by)
