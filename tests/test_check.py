@@ -17,6 +17,9 @@ from pathlib import Path
 import pytest
 
 from localshade.ci import check as C
+from localshade.ci.json_out import to_json
+from localshade.ci.junit import to_junit
+from localshade.reference import service
 from localshade.reference.cache import ReferenceCache
 from localshade.cli import main
 from localshade.errors import InputError
@@ -46,15 +49,16 @@ def cache(tmp_path) -> Path:
 
 @pytest.fixture
 def renders(monkeypatch) -> list:
-    """Counts reference renders (each call of check._render_reference) in this process."""
+    """Counts reference renders (each call of the reference service's render) in this process,
+    as (scene file, seed)."""
     calls: list = []
-    real = C._render_reference
+    real = service.render
 
-    def counting(case, loaded, seed):
-        calls.append((case.name, seed))
-        return real(case, loaded, seed)
+    def counting(request, loaded=None):
+        calls.append((request.scene.name, request.seed))
+        return real(request, loaded)
 
-    monkeypatch.setattr(C, "_render_reference", counting)
+    monkeypatch.setattr(service, "render", counting)
     return calls
 
 
@@ -160,7 +164,7 @@ def test_entries_carry_provenance(suite, cache, capsys):
     assert sorted(m["role"] for m in metas) == ["noise floor", "reference"]
     for m in metas:
         assert m["scene"].endswith("diffuse_point.xml") and m["scene_files"] == ["diffuse_point.xml"]
-        assert m["settings"]["spp"] == 4 and m["settings"]["resolution"] == [32, 32]
+        assert m["resolved"]["spp"] == 4 and m["resolved"]["resolution"] == [32, 32]
         assert m["settings"]["variant"] and m["versions"]["mitsuba"] and m["versions"]["drjit"]
         assert m["sha256"] and m["created"]
 
@@ -175,7 +179,7 @@ def test_corrupt_entry_is_rendered_again(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "-k", "exact")
     assert rc == 0
-    assert renders == [("exact-shadows", 0)]
+    assert renders == [("diffuse_point.xml", 0)]
     assert "1 hits, 1 rendered, 1 corrupt entries re-rendered" in out
     assert "was corrupt (reference.exr checksum mismatch); rendered again" in out
     assert ReferenceCache(cache).get(key) is not None               # whole again
@@ -187,7 +191,7 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references", "--missing-only")
     assert rc == 1
-    assert sorted(renders) == [("textbook-spot", 0), ("textbook-spot", 1)]
+    assert sorted(renders) == [("spot_sun.xml", 0), ("spot_sun.xml", 1)]
     assert "references updated (missing-only): 2 rendered and published, 2 kept" in out
     assert "4 hits, 0 rendered" in out                           # the check used what was staged
     after = _entries(cache)
@@ -207,15 +211,15 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
 def test_interrupted_update_leaves_the_cache_as_it_was(suite, cache, capsys, monkeypatch):
     _check(capsys, suite, "--cache", cache)
     before = {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()}
-    real, calls = C._render_reference, []
+    real, calls = service.render, []
 
-    def interrupted(case, loaded, seed):
-        calls.append(seed)
+    def interrupted(request, loaded=None):
+        calls.append(request.seed)
         if len(calls) == 3:
             raise KeyboardInterrupt
-        return real(case, loaded, seed)
+        return real(request, loaded)
 
-    monkeypatch.setattr(C, "_render_reference", interrupted)
+    monkeypatch.setattr(service, "render", interrupted)
     rc, _, err = _check(capsys, suite, "--cache", cache, "--update-references")
     assert rc == 130 and "interrupted" in err
     assert {k: (m["sha256"], m["created_unix"]) for k, m in _entries(cache).items()} == before
@@ -277,20 +281,41 @@ def test_report(suite, cache, tmp_path, capsys, monkeypatch):
     assert list((tmp_path / "tmp").iterdir()) == []            # the scratch images are gone
 
 
-def test_bad_case_is_an_error_exit_2(suite, cache, tmp_path, capsys):
+def test_bad_override_refuses_the_suite_before_rendering(suite, cache, tmp_path, capsys, renders):
     text = suite.read_text() + ('\n[[case]]\nname = "typo"\nscene = "diffuse_point.xml"\n'
                                 'set = { shadwos = true }\n[case.fail]\nrelmse = 1\n')
     suite.write_text(text)
     junit = tmp_path / "out.xml"
     rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit)
-    assert rc == 2
-    assert "typo" in out and "ERROR" in out
+    assert rc == 2 and out == "" and renders == [] and not junit.exists()
     assert err.strip().splitlines() == [err.strip()]
-    assert "case 'typo'" in err and "did you mean 'shadows'" in err
+    assert str(suite) in err and "case 'typo' (#3)" in err and "did you mean 'shadows'" in err
+
+
+def test_case_that_raises_is_an_error_record(suite, cache, tmp_path, capsys, monkeypatch):
+    """A reference Mitsuba cannot render (e.g. a bump map over a checkerboard) is an error record:
+    the other case still runs, JUnit has <error>, the JSON says why, the exit status is 2."""
+    real = service.render
+
+    def failing(request, loaded=None):
+        if request.scene.name == "spot_sun.xml":
+            raise RuntimeError("eval_1_grad(): not implemented!\nmore lines")
+        return real(request, loaded)
+
+    monkeypatch.setattr(service, "render", failing)
+    junit, js = tmp_path / "out.xml", tmp_path / "out.json"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit, "--json", js)
+    assert rc == 2
+    assert "ERROR (RuntimeError)" in out and "1 passed, 0 failed, 1 errors" in out
+    assert "case 'textbook-spot': RuntimeError: eval_1_grad(): not implemented!" in err
+    doc = json.loads(js.read_text())
+    assert doc["exit_code"] == 2
+    bad = next(c for c in doc["cases"] if c["name"] == "textbook-spot")
+    assert bad["status"] == "error" and bad["error_type"] == "RuntimeError" and "eval_1_grad" in bad["error"]
     junitparser = pytest.importorskip("junitparser")
-    xml = junitparser.JUnitXml.fromfile(str(junit))
-    ts = next(iter(xml))
-    assert ts.errors == 1 and ts.failures == 1 and ts.tests == 3
+    ts = next(iter(junitparser.JUnitXml.fromfile(str(junit))))
+    assert ts.errors == 1 and ts.failures == 0 and ts.tests == 2
+    assert 'type="localshade.RuntimeError"' in junit.read_text()
 
 
 # ---- processes ------------------------------------------------------------------------------
@@ -369,8 +394,8 @@ def test_failure_images(suite, cache, tmp_path, capsys):
 def test_library_api(suite, cache):
     res = C.run_check(suite, cache=cache, pattern="textbook")
     assert [c.name for c in res.cases] == ["textbook-spot"] and res.exit_code == 1
-    assert C.to_junit(res).startswith("<?xml")
-    assert json.loads(C.to_json(res))["cases"][0]["status"] == "fail"
+    assert to_junit(res).startswith("<?xml")
+    assert json.loads(to_json(res))["cases"][0]["status"] == "fail"
     with pytest.raises(InputError, match="--missing-only"):
         C.run_check(suite, cache=cache, missing_only=True)
 
@@ -407,6 +432,7 @@ def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "-W", "ignore::DeprecationWarning")
     result.assert_outcomes(passed=1, failed=1, warnings=2)
     result.stdout.fnmatch_lines([
+        "localshade suites: files named localshade_*.toml or *.localshade.toml under the paths",
         "*localshade case 'textbook-spot'*exceeded its fail limits*",
         "*case*metric*value*limit*noise floor*verdict*",
         "*textbook-spot*relmse*0.6*<= 0.01*FAIL*",
@@ -414,6 +440,7 @@ def test_pytest_plugin_pass_and_fail(pytester, cache, monkeypatch):
         "*local: *localshade_demo*textbook-spot*local.exr*",
         "*LocalshadeWarning: exact-shadows: warn limit: psnr*",
     ])
+    result.stdout.fnmatch_lines(["*localshade_demo.toml:8: LocalshadeWarning: exact-shadows*"])   # the case's line
     out = pytester.path / ".localshade-failures" / "localshade_demo" / "textbook-spot"
     assert sorted(p.name for p in out.iterdir()) == ["error.exr", "local.exr", "reference.exr"]
     assert "error.Y" in read_exr(out / "error.exr").channels
@@ -446,6 +473,28 @@ def test_pytest_plugin_bad_suite_is_a_collection_error(pytester, how):
                                  "*Interrupted: 1 error during collection*"])
 
 
+def test_pytest_plugin_case_that_cannot_run_is_an_error(pytester, cache, monkeypatch):
+    """As in ``localshade check``: a case that cannot run is an error (JUnit <error>), not a failure."""
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    shutil.copy(DATA / "diffuse_point.xml", pytester.path / "diffuse_point.xml")
+    pytester.makefile(".toml", localshade_err='[[case]]\nname = "nolayer"\nscene = "diffuse_point.xml"\n'
+                                              'layers = ["light_nope"]\n[case.fail]\nrelmse = 1\n')
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--junitxml", "j.xml")
+    result.assert_outcomes(errors=1)
+    result.stdout.fnmatch_lines(["*CaseError: InputError: case 'nolayer': layer 'light_nope'*"])
+    xml = (pytester.path / "j.xml").read_text()
+    assert "<error" in xml and "<failure" not in xml
+
+
+def test_pytest_plugin_says_why_ini_suites_are_not_collected(pytester):
+    pytester.makeini("[pytest]\nlocalshade_suite = ci.toml\n")
+    pytester.makepyfile(test_plain="def test_plain():\n    pass\n")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "test_plain.py")
+    result.assert_outcomes(passed=1)
+    result.stdout.fnmatch_lines(["localshade: the ini option localshade_suite is not collected: positional "
+                                 "arguments were given*"])
+
+
 def test_pytest_plugin_does_not_import_mitsuba_without_a_suite(pytester):
     pytester.makepyfile(test_x="""
         import sys
@@ -455,3 +504,90 @@ def test_pytest_plugin_does_not_import_mitsuba_without_a_suite(pytester):
     """)
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
     result.assert_outcomes(passed=1)
+
+
+def test_huge_resolution_blames_the_suite_file_and_case(tmp_path, capsys, renders):
+    shutil.copy(DATA / "diffuse_point.xml", tmp_path / "diffuse_point.xml")
+    suite = tmp_path / "s.toml"
+    suite.write_text('[[case]]\nname = "huge"\nscene = "diffuse_point.xml"\nresolution = "60000x60000"\n'
+                     '[case.fail]\nrelmse = 1\n')
+    rc, out, err = _check(capsys, suite, "--cache", tmp_path / "cache")
+    assert rc == 2 and renders == []
+    line = err.strip()
+    assert line.count("\n") == 0 and "--resolution" not in line
+    assert f"{suite}: case 'huge' (#1): key 'resolution'" in line and "lower the resolution" in line
+
+
+def test_report_equal_to_images_is_refused_before_rendering(suite, cache, tmp_path, capsys, renders):
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--report", tmp_path / "r", "--images", tmp_path / "r")
+    assert rc == 2 and renders == [] and not (tmp_path / "r").exists()
+    assert "--images must not be the --report folder" in err
+
+
+def test_departures_are_carried_and_a_vacuous_comparison_fails(suite, cache, tmp_path, capsys, monkeypatch):
+    """Comparison.departures become `departure:` lines on stderr, JSON and JUnit entries; a
+    vacuous comparison (here: made so by the wrapper) fails the case with the reason."""
+    import localshade.measure.compare as compare_mod
+    real = compare_mod.compare_frames
+
+    def recorded(*a, **k):
+        cmp = real(*a, **k)
+        cmp.departures = [{"object": "spot 'proj'", "status": "approximate", "detail": "projection texture ignored",
+                           "why": "no local equivalent"}]
+        cmp.lit_pixels = 0
+        return cmp
+
+    monkeypatch.setattr(compare_mod, "compare_frames", recorded)
+    junit, js = tmp_path / "j.xml", tmp_path / "c.json"
+    rc, out, err = _check(capsys, suite, "--cache", cache, "-k", "exact", "--junit", junit, "--json", js)
+    assert rc == 1
+    assert "departure: exact-shadows: spot 'proj': approximate (projection texture ignored; no local equivalent)" in err
+    assert "FAIL     exact-shadows: vacuous comparison: the reference and the local render are zero" in out
+    case = json.loads(js.read_text())["cases"][0]
+    assert case["status"] == "fail" and case["vacuous"].startswith("the reference and the local render are zero")
+    assert case["departures"] == ["spot 'proj': approximate (projection texture ignored; no local equivalent)"]
+    xml = junit.read_text()
+    assert 'name="departure" value="spot' in xml and "vacuous comparison" in xml
+
+
+def test_report_outputs_name_only_files_that_exist(suite, cache, tmp_path, capsys):
+    """With --report the JSON and JUnit name no scratch file (the report takes the frames in
+    memory): every path they name exists after the run (issue #15, item 1)."""
+    js, junit, rep = tmp_path / "c.json", tmp_path / "j.xml", tmp_path / "rep"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--report", rep, "--json", js, "--junit", junit)
+    assert rc == 1 and (rep / "index.html").is_file()
+    doc = json.loads(js.read_text())
+    paths = [p for c in doc["cases"] for p in list(c["images"].values()) + [r["path"] for r in c["references"]]]
+    paths += [doc["cache"]["root"]]
+    assert paths and all(Path(p).exists() for p in paths), [p for p in paths if not Path(p).exists()]
+    assert "localshade-check-" not in js.read_text() + junit.read_text() + out
+    html = (rep / "index.html").read_text()
+    assert html.count('class="metrics"') == 2 and "error-flip.png" in html
+
+
+def test_check_and_compare_measure_the_same_pixels_by_default(suite, cache, tmp_path, capsys):
+    """One default (issue #15, item 2): a suite case without ``mask`` leaves out the background
+    (coverage A < 0.5) as ``localshade compare`` does, so both give the same number on one pair."""
+    suite.write_text("\n".join(l for l in suite.read_text().splitlines() if not l.startswith("mask")) + "\n")
+    js, images = tmp_path / "c.json", tmp_path / "img"
+    rc, _, _ = _check(capsys, suite, "--cache", cache, "-k", "textbook", "--json", js, "--images", images)
+    assert rc == 1
+    case = json.loads(js.read_text())["cases"][0]
+    m = tmp_path / "m.json"
+    assert main(["compare", case["images"]["reference"], case["images"]["local"], "--json", str(m)]) == 0
+    capsys.readouterr()
+    doc = json.loads(m.read_text())
+    ours, theirs = case["comparison"]["metrics"]["relmse"], doc["metrics"]["relmse"]
+    print("check relMSE", ours, "compare relMSE", theirs)
+    assert ours == theirs and case["comparison"]["mask"]["compared"] == doc["mask"]["compared"]
+    assert case["comparison"]["mask"]["compared"] < case["comparison"]["mask"]["pixels"]   # background left out
+
+
+def test_reference_service_for_the_ladder_shares_check_entries(suite, cache, capsys, renders):
+    """``service.reference_frame`` (what ladder and demo call) finds the entry check stored."""
+    _check(capsys, suite, "--cache", cache, "-k", "exact")
+    renders.clear()
+    frame, use = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, cache=cache)
+    assert use.status == "hit" and renders == [] and frame.size == (32, 32)
+    frame2, use2 = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, seed=7, cache=cache)
+    assert use2.status == "rendered" and renders == [("diffuse_point.xml", 7)]

@@ -36,6 +36,7 @@ SUITE_PATTERNS = ("localshade_*.toml", "*.localshade.toml")
 DEFAULT_OUT = ".localshade-failures"
 _EXPLICIT = pytest.StashKey[list]()
 _SEEN = pytest.StashKey[set]()
+_WHY = pytest.StashKey[str]()
 
 
 class LocalshadeWarning(UserWarning):
@@ -80,6 +81,24 @@ def pytest_configure(config):
         explicit += [Path(os.path.abspath(p)) for p in config.getini("localshade_suite")]
     config.stash[_EXPLICIT] = list(dict.fromkeys(explicit))
     config.stash[_SEEN] = set()
+    config.stash[_WHY] = ("" if default_args or not config.getini("localshade_suite") else
+                          "the ini option localshade_suite is not collected: positional arguments were given "
+                          "(run pytest without them, or pass --localshade-suite PATH)")
+
+
+def pytest_report_header(config):
+    """Say which suite files are collected and why (and why the ini suites are not, when not)."""
+    lines = []
+    explicit = config.stash.get(_EXPLICIT, [])
+    if explicit:
+        lines.append("localshade suites: " + ", ".join(str(p) for p in explicit)
+                     + " (--localshade-suite / ini localshade_suite), plus any "
+                     + " or ".join(SUITE_PATTERNS) + " under the paths")
+    else:
+        lines.append("localshade suites: files named " + " or ".join(SUITE_PATTERNS) + " under the paths")
+    if config.stash.get(_WHY, ""):
+        lines.append("localshade: " + config.stash[_WHY])
+    return lines
 
 
 def _path_setting(config, name: str) -> Path | None:
@@ -158,25 +177,45 @@ class CaseItem(pytest.Item):
         self.result = None
         self.add_marker("localshade")
 
-    def runtest(self):
-        from localshade.ci.check import ERROR, FAIL, PASS, format_case, run_case
+    def setup(self):
+        # The case runs here: a case that cannot run (bad input, a render that raises) is then a
+        # pytest *error* (JUnit <error>), as in ``localshade check``; a threshold failure a failure.
+        from localshade.ci.check import run_case
+        from localshade.ci.results import ERROR
         out = _out_dir(self.config) / self.path.name.removesuffix(".toml")
         res = run_case(self.case, cache=_cache_root(self.config), out_dir=out, images="failures")
         self.result = res
         self.user_properties.append(("localshade.status", res.status))
+        if res.status == ERROR:
+            raise CaseError(f"{res.error_type or 'InputError'}: {res.error}")
+
+    def runtest(self):
+        from localshade.ci.results import FAIL, PASS
+        from localshade.ci.table import format_case
+        res = self.result
         for row in res.rows:
             self.user_properties.append((f"localshade.{row.name}", row.value))
         if res.status == PASS:          # a failure's message is the table already
             self.add_report_section("call", "localshade", format_case(res))
-        for w in res.warnings:
-            warnings.warn(LocalshadeWarning(f"{self.case.name}: {w}"), stacklevel=1)
-        if res.status == ERROR:
-            raise CaseError(res.error)
+        line = self._line()
+        for w in res.warnings:   # pointing at the suite file and the case, not at this plugin
+            warnings.warn_explicit(LocalshadeWarning(f"{self.case.name}: {w}"), LocalshadeWarning,
+                                   filename=str(self.path), lineno=line)
         if res.status == FAIL:
             raise CaseFailed(res)
 
+    def _line(self) -> int:
+        """The line of the suite file where this case's ``name`` is written (1 when not found)."""
+        import re
+        try:
+            lines = Path(self.path).read_text(encoding="utf-8").splitlines()
+        except OSError:
+            return 1
+        pat = re.compile(r"""\s*name\s*=\s*(["'])""" + re.escape(self.case.name) + r"\1")
+        return next((i for i, text in enumerate(lines, 1) if pat.match(text)), 1)
+
     def repr_failure(self, excinfo, style=None):
-        from localshade.ci.check import format_case
+        from localshade.ci.table import format_case
         if isinstance(excinfo.value, CaseFailed):
             res = excinfo.value.result
             return (f"localshade case '{res.name}' ({res.scene}) exceeded its fail limits:\n"
