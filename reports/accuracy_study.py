@@ -245,8 +245,19 @@ def main():
            "  radiance L = I/π, light quantities come from the Mitsuba emitters.",
            "* Where a metric sits at or below its noise floor, a threshold on it is meaningless.",
            "* Machine: " + _machine(), ""]
+    md += _kept_sections(HERE / "accuracy-study.md")
     (HERE / "accuracy-study.md").write_text("\n".join(md), encoding="utf-8")
     print(f"wrote {HERE / 'accuracy-study.md'} in {time.time() - t0:.0f} s")
+
+
+def _kept_sections(path) -> list[str]:
+    """Sections other scripts write between markers (``<!-- fit_study: begin … -->`` …
+    ``<!-- fit_study: end -->``, by ``reports/fit_study.py``): kept as they are."""
+    import re
+    if not path.exists():
+        return []
+    text = path.read_text(encoding="utf-8")
+    return [m.group(0) + "\n" for m in re.finditer(r"<!-- (\w+): begin.*?<!-- \1: end -->", text, flags=re.S)]
 
 
 def _machine():
@@ -270,6 +281,5 @@ def _machine():
 
 
 if __name__ == "__main__":
-    import localshade.runtime as rt
     localshade.init()
     main()

@@ -10,6 +10,12 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+
+# references rendered by the tests (ladder, demo, check without --cache) go to a private cache,
+# never the user's: one folder per test session, inherited by the CLI subprocesses
+if "LOCALSHADE_CACHE" not in os.environ:
+    import tempfile
+    os.environ["LOCALSHADE_CACHE"] = tempfile.mkdtemp(prefix="localshade-test-cache-")
 SHARED_SCENES = Path(os.environ.get("LOCALSHADE_SHARED_SCENES", ROOT.parent / "shared" / "scenes"))
 
 

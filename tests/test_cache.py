@@ -354,3 +354,17 @@ def test_two_processes_one_key(tmp_path, lock_timeout):
         assert calls == [winner]   # the second writer found the first one's entry
     else:
         assert sorted(calls) == ["p1", "p2"] or calls == [winner]
+
+
+def test_fingerprint_accepts_comments_mitsuba_accepts(tmp_path):
+    """Mitsuba's XML parser takes a comment holding "--" (Python's expat does not): the cache key
+    of such a scene is computed (its bytes still enter the key, like any other byte)."""
+    from localshade.reference.fingerprint import scene_files, scene_fingerprint
+    (tmp_path / "mesh.ply").write_bytes(b"ply")
+    body = '<scene version="3.0.0"><shape type="ply"><string name="filename" value="mesh.ply"/></shape></scene>'
+    a = tmp_path / "s.xml"
+    a.write_text('<?xml version="1.0"?>\n<!-- use --resolution to override -->\n' + body)
+    key = scene_fingerprint(a)
+    assert len(key) == 64 and [f.written for f in scene_files(a)] == ["s.xml", "mesh.ply"]
+    a.write_text('<?xml version="1.0"?>\n<!-- another -- comment -->\n' + body)
+    assert scene_fingerprint(a) != key

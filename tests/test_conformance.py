@@ -44,12 +44,12 @@ TABLE: dict[str, tuple[tuple[str, ...], str, tuple[str, ...], str, bool]] = {
     "data_directional/tests/scenes/floating_sphere/test_directional_direct.xml": ((), "exact", (), "", True),
     "data_spot/docs/scenes/emitter_spot_no_texture.xml": ((), "approximate", (
         "emitter 'emitter0': constant environment as an unoccluded ambient term",), "", False),
-    "data_spot/docs/scenes/include/emitter_scene.xml": ((), "refused", ("cannot load scene",), "", False),
+    "data_spot/docs/scenes/include/emitter_scene.xml": ((), "refused", ("not found",), "", False),
     "data_veach_mis/docs/scenes/integrator_direct_both.xml": ((), "approximate", (
         "emitter 'emitter0'", "bsdf 'shape5.bsdf' (shape 'shape5'): microfacet lobe (α=0.005)"), "", False),
-    "data_veach_mis/docs/scenes/include/veach_mis.xml": ((), "refused", ("cannot load scene",), "", False),
-    "mitsuba_data_tests/tests/scenes/bsdf_spheres/fragments/single_sphere.xml": ((), "refused", ("cannot load scene",), "", False),
-    "mitsuba_data_tests/tests/scenes/bsdf_spheres/fragments/sphere_grid.xml": ((), "refused", ("cannot load scene",), "", False),
+    "data_veach_mis/docs/scenes/include/veach_mis.xml": ((), "refused", ("not found",), "", False),
+    "mitsuba_data_tests/tests/scenes/bsdf_spheres/fragments/single_sphere.xml": ((), "refused", ("not found",), "", False),
+    "mitsuba_data_tests/tests/scenes/bsdf_spheres/fragments/sphere_grid.xml": ((), "refused", ("not found",), "", False),
     "mitsuba_data_tests/tests/scenes/bsdf_spheres/test_pointlight_path.xml": (("--unsupported", "mask"), "approximate", (
         "dielectric has no local Phong equivalent", "smooth plastic: delta lobe mapped to n = 10000",
         "smooth conductor: delta lobe mapped to n = 10000"), "", True),

@@ -32,7 +32,7 @@ def test_suite_examples_parse(text):
 
 @pytest.mark.parametrize("text", _examples("study-format.md"))
 def test_study_examples_parse(text):
-    from localshade.study.runner import parse_study
+    from localshade.study.grid import parse_study
     study = parse_study(tomllib.loads(text), ROOT / "example.toml")
     assert study.name
 

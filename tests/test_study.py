@@ -342,3 +342,32 @@ def test_unreachable_scheduler_leaves_no_folder(tmp_path, monkeypatch):
     with pytest.raises(InputError) as ei:
         runner.run_study(grid.load_study(TINY), out, scheduler="tcp://127.0.0.1:1")
     assert str(ei.value).startswith("--scheduler: cannot connect") and not out.exists()
+
+
+def test_fit_axis_reports_mapped_and_fitted_side_by_side(tmp_path):
+    """``fit = true``: every cell also fits Kd, Ks, n (localshade.fit); the tidy table gets a
+    ``parameters`` column (mapped | fitted) and the fitted relMSE is the lower."""
+    study = tmp_path / "fit.toml"
+    shutil.copy(TINY.parent / "tiny_sphere.xml", tmp_path / "tiny_sphere.xml")
+    study.write_text(textwrap.dedent("""\
+        [study]
+        name = "fit"
+        scenes = ["tiny_sphere.xml"]
+        spp = 1
+        resolution = "16x16"
+        metrics = ["relmse"]
+        noise_floor = false
+        fit = true
+        [set]
+        shadows = true
+        [grid]
+        "param.alpha" = [0.15]
+        """))
+    res = runner.run_study(grid.load_study(study), tmp_path / "out")
+    with open(tmp_path / "out" / "results.csv", newline="") as f:
+        rows = {r["parameters"]: float(r["value"]) for r in csv.DictReader(f) if r["metric"] == "relmse"}
+    print(rows)
+    assert set(rows) == {"mapped", "fitted"}
+    assert rows["fitted"] < 0.5 * rows["mapped"]
+    rec = next(iter(res.records.values()))
+    assert rec["fit"]["relmse"]["fitted"] == pytest.approx(rows["fitted"], rel=1e-6)

@@ -173,7 +173,7 @@ def _table(cmp) -> str:
 
 
 def _verdicts(cmp, gates) -> tuple[list[str], bool]:
-    from localshade.measure import metrics
+    from localshade.ci.judge import higher_is_better, violates
 
     lines, failed = [], False
     if cmp.vacuous:  # nothing measured: no gate passes
@@ -187,14 +187,14 @@ def _verdicts(cmp, gates) -> tuple[list[str], bool]:
         except KeyError:
             raise InputError("--fail", f"layer '{layer}' was not compared (compared: beauty"
                                        f"{''.join(', ' + n for n in cmp.layers)})") from None
-        higher = metrics.spec(metric).better == "higher"
         name = metric if layer == "beauty" else f"{layer}.{metric}"
+        bad = violates(metric, value, limit)     # the one verdict rule (check and pytest use it)
         if math.isnan(value):
-            bad, rel = True, "is undefined"
-        elif higher:
-            bad, rel = value < limit, ("<" if value < limit else "≥")
+            rel = "is undefined"
+        elif higher_is_better(metric):
+            rel = "<" if bad else "≥"
         else:
-            bad, rel = value > limit, (">" if value > limit else "≤")
+            rel = ">" if bad else "≤"
         failed |= bad
         text = f"{name} = {_fmt(value)}" + (" (undefined)" if math.isnan(value) else f" {rel} {limit:g}")
         lines.append(f"{'FAIL' if bad else 'ok':<6}{text}")

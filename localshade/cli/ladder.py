@@ -21,6 +21,10 @@ def add_arguments(p):
     p.add_argument("--tessellate", type=int, default=0, metavar="N", help="tessellate analytic spheres (N segments)")
     p.add_argument("--integrator", choices=("direct", "path"), default="direct",
                    help="reference integrator (default direct; a path reference is never exact)")
+    p.add_argument("--cache", default=None, metavar="DIR",
+                   help="reference cache folder, shared with check, study and demo (default: LOCALSHADE_CACHE, "
+                        "else the user cache folder)")
+    p.add_argument("--no-cache", action="store_true", help="render the reference without the cache")
     p.add_argument("--json", default=None, help="write the ladder, its verdict and departures as JSON")
     p.add_argument("--expect-exact", action="store_true",
                    help="exit 1 unless the ladder ends exact: last rung relMSE <= 1e-6, something measured, "
@@ -39,11 +43,17 @@ def run(args) -> int:
     check_spp_seed(args)
     if args.json:
         check_output(args.json, args.scene)
-    rungs, reference = run_ladder(args.scene, spp=args.spp, seed=args.seed,
-                                  resolution=parse_resolution(args.resolution), unsupported=args.unsupported,
-                                  shading=args.shading, params=scene_params(args.param),
+    resolution, params = parse_resolution(args.resolution), scene_params(args.param)
+    reference = None
+    if not args.no_cache:   # the one reference service: the same key as check and study
+        from localshade.reference.service import reference_frame
+        reference, _ = reference_frame(args.scene, params=params, spp=args.spp, seed=args.seed,
+                                       resolution=resolution, integrator=args.integrator,
+                                       tessellate=args.tessellate, cache=args.cache)
+    rungs, reference = run_ladder(args.scene, spp=args.spp, seed=args.seed, resolution=resolution,
+                                  unsupported=args.unsupported, shading=args.shading, params=params,
                                   progress=progress_enabled(args), tessellate=args.tessellate,
-                                  integrator=args.integrator)
+                                  integrator=args.integrator, reference=reference)
     v = verdict(rungs, reference)
     report(args.scene, lines_of(v.departures), v.warnings, strict=args.strict)
     print(format_table(rungs))

@@ -53,9 +53,14 @@ def fit_cell(spec: dict, ref: dict) -> dict:
     import mitsuba as mi
     reference, noise = _frame(ref["reference"]), _frame(ref.get("noise"))
     opts = dict(FIT_DEFAULTS, **(spec.get("fit") or {}))
+    req = spec.get("request")        # the study's cell spec carries a ReferenceRequest
+    scene, spp, seed, resolution, params = ((str(req.scene), req.spp, req.seed, req.resolution, req.param_dict)
+                                            if req is not None else
+                                            (spec["scene"], spec["spp"], spec["seed"], spec["resolution"],
+                                             dict(spec.get("params") or ())))
     t0 = time.perf_counter()
-    res = fit_scene(spec["scene"], spec["model"], spp=spec["spp"], seed=spec["seed"], resolution=spec["resolution"],
-                    scene_params=dict(spec.get("params") or ()), unsupported=spec.get("unsupported", "error"),
+    res = fit_scene(scene, spec["model"], spp=spp, seed=seed, resolution=resolution,
+                    scene_params=params, unsupported=spec.get("unsupported", "error"),
                     reference=reference, **opts)
     t1 = time.perf_counter()
     layers = [lay for lay in spec.get("layers", ()) if res.frame.has_layer(lay) and reference.has_layer(lay)]

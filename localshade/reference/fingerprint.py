@@ -87,7 +87,13 @@ def scene_files(scene_path: str | os.PathLike,
         if depth > 15:
             raise InputError(scene, f"{where(xml_path)}<include> nested more than 15 deep")
         try:
-            root = ET.fromstring(xml_path.read_bytes())
+            data = xml_path.read_bytes()
+            try:
+                root = ET.fromstring(data)
+            except ET.ParseError:
+                # Mitsuba's parser (pugixml) accepts comments holding "--", which expat refuses;
+                # comments carry no files or values, so they are dropped before parsing again
+                root = ET.fromstring(re.sub(rb"<!--.*?-->", b"", data, flags=re.S))
         except ET.ParseError as exc:
             raise InputError(scene, f"{where(xml_path)}not well-formed XML ({exc})") from None
         except OSError as exc:

@@ -31,7 +31,7 @@ LADDER_SHADINGS = ("flat", "gouraud", "phong")
 REFERENCES = INTEGRATORS
 TOP_KEYS = ("study", "grid", "set", "params", "scenes", "metrics")
 STUDY_KEYS = ("name", "description", "scenes", "spp", "seed", "resolution", "reference", "model", "metrics",
-              "layers", "noise_floor", "ladder", "unsupported", "save_images", "report_cases")
+              "layers", "noise_floor", "ladder", "fit", "unsupported", "save_images", "report_cases")
 
 
 # ---- the parsed study ------------------------------------------------------------------------
@@ -100,6 +100,8 @@ class Study:
     layers: tuple
     noise_floor: bool
     ladder: bool
+    #: fit the local model's parameters per cell too (``localshade.fit``): mapped and fitted errors
+    fit: bool
     unsupported: str
     save_images: bool
     report_cases: int
@@ -113,7 +115,7 @@ class Study:
                 "scenes": list(self.scene_labels), "spp": self.spp, "seed": self.seed,
                 "resolution": list(self.resolution) if self.resolution else None,
                 "reference": self.reference, "model": self.model, "metrics": list(self.metrics),
-                "layers": list(self.layers), "noise_floor": self.noise_floor, "ladder": self.ladder,
+                "layers": list(self.layers), "noise_floor": self.noise_floor, "ladder": self.ladder, "fit": self.fit,
                 "unsupported": self.unsupported, "save_images": self.save_images,
                 "axes": {a.key: list(a.values) for a in self.axes},
                 "set": dict(self.fixed_set), "params": dict(self.fixed_params)}
@@ -262,6 +264,7 @@ def parse_study(data: Mapping, path: str | os.PathLike) -> Study:
             raise err(lwhere, "layers", "the beauty is always compared; list only other layers")
     noise = boolean("noise_floor", True)
     ladder = boolean("ladder", False)
+    fit = boolean("fit", False)
     unsupported = choice("unsupported", "error", ("error", "mask"))
     save_images = boolean("save_images", True)
     report_cases = integer("report_cases", 24, 0, 10_000)
@@ -359,7 +362,7 @@ def parse_study(data: Mapping, path: str | os.PathLike) -> Study:
     return Study(path=Path(os.path.abspath(path)), name=name, description=description,
                  scenes=tuple(scene_paths), scene_labels=tuple(scenes), spp=spp, seed=seed,
                  resolution=resolution, reference=reference, model=model, metrics=tuple(metrics_v),
-                 layers=tuple(layers), noise_floor=noise, ladder=ladder, unsupported=unsupported,
+                 layers=tuple(layers), noise_floor=noise, ladder=ladder, fit=fit, unsupported=unsupported,
                  save_images=save_images, report_cases=report_cases, axes=tuple(axes),
                  fixed_set=tuple(fixed_set), fixed_params=tuple(fixed_params))
 
@@ -438,8 +441,11 @@ def expand(study: Study) -> list[Cell]:
             request = ReferenceRequest(scene, ptext, spp=study.spp, seed=study.seed, resolution=study.resolution,
                                        integrator=study.reference, tessellate=int(model.tessellate or 0))
             ref_key = request_key(request, fingerprint=fp)     # the key ``check`` computes too
-            h = _digest({"format": FORMAT, "kind": "cell", "reference": ref_key, "model": model.to_dict(),
-                         "layers": list(study.layers), "unsupported": study.unsupported})
+            content = {"format": FORMAT, "kind": "cell", "reference": ref_key, "model": model.to_dict(),
+                       "layers": list(study.layers), "unsupported": study.unsupported}
+            if study.fit:   # a fitted cell is another result (the key is unchanged without a fit)
+                content["fit"] = True
+            h = _digest(content)
             cells.append(Cell(scene=scene, scene_label=label, values=values, model=model, params=ptext,
                               hash=h, reference_key=ref_key, request=request))
     return cells

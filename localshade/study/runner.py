@@ -149,7 +149,7 @@ def _run(study: Study, out: Path, cells: list[Cell], jobs, client, resume, progr
 
     def cell_spec(c: Cell) -> dict:
         return {"hash": c.hash, "request": c.request, "model": c.model, "unsupported": study.unsupported,
-                "layers": list(study.layers), "variant": variant}
+                "layers": list(study.layers), "variant": variant, "fit": {} if study.fit else None}
 
     # ---- run ------------------------------------------------------------------------------------
     res.total = len(ref_specs) + len(pending) + len(pending_ladders)

@@ -76,6 +76,15 @@ def cell_task(spec: dict, ref: dict) -> dict:
             "seconds": {"local": t1 - t0, "compare": t2 - t1}, "host": _host(), "variant": runtime.variant()}
 
 
+def cell_function(spec: dict):
+    """The task of one cell: :func:`cell_task`, or :func:`localshade.fit.fit_cell` in a study with
+    ``fit = true`` (the same arguments and keys, plus the fitted comparison)."""
+    if spec.get("fit") is None:
+        return cell_task
+    from localshade.fit.cell import fit_cell
+    return fit_cell
+
+
 def ladder_task(spec: dict, ref: dict) -> dict:
     """Run the exactness ladder of one (scene, params, shading) against its shared reference."""
     _init_runtime(spec.get("variant"))
@@ -149,7 +158,8 @@ def run_local(jobs, variant, ref_specs, ref_on_disk, cells_by_ref, ladders_by_re
 
         def dependants(key, inputs, paths):
             for c in cells_by_ref.get(key, []):
-                futures[submit(cell_task, cell_spec(c), inputs)] = ("cell", c, paths)
+                spec = cell_spec(c)
+                futures[submit(cell_function(spec), spec, inputs)] = ("cell", c, paths)
             for spec in ladders_by_ref.get(key, []):
                 futures[submit(ladder_task, _strip(spec), inputs)] = ("ladder", spec, paths)
 
@@ -203,7 +213,8 @@ def run_dask(client, ref_specs, ref_on_disk, cells_by_ref, ladders_by_ref, cell_
         stored[key] = refs
     for key, rf in ref_futs.items():
         for c in cells_by_ref.get(key, []):
-            futures[client.submit(cell_task, cell_spec(c), rf, key=f"localshade-cell-{c.hash}", pure=False)] = ("cell", c)
+            spec = cell_spec(c)
+            futures[client.submit(cell_function(spec), spec, rf, key=f"localshade-cell-{c.hash}", pure=False)] = ("cell", c)
         for spec in ladders_by_ref.get(key, []):
             f = client.submit(ladder_task, _strip(spec), rf, key=f"localshade-ladder-{spec['hash']}", pure=False)
             futures[f] = ("ladder", spec)

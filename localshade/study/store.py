@@ -139,6 +139,9 @@ class StudyStore:
                "reference_exr": self._rel(refs["reference"]) if refs.get("reference") else None,
                "noise_exr": self._rel(refs["noise"]) if refs.get("noise") else None,
                "created": _now()}
+        if result.get("fit") is not None:   # a study with fit = true: mapped and fitted side by side
+            rec["fitted_comparison"] = result["fitted_comparison"]
+            rec["fit"] = result["fit"]
         atomic.write_text(self.cell_path(c.hash), dumps(rec))
         return json.loads(dumps(rec))
 

@@ -22,29 +22,35 @@ def tidy_rows(study: Study, cells: list[Cell], records: Mapping[str, dict]) -> l
         rec = records.get(cell.hash)
         if rec is None:
             continue
-        cmp = rec["comparison"]
-        nf = cmp.get("noise_floor") or {}
-        layer_tables = [("beauty", cmp.get("metrics", {}), nf.get("metrics", {}))]
-        for lay, vals in cmp.get("layers", {}).items():
-            layer_tables.append((lay, vals, (nf.get("layers") or {}).get(lay, {})))
-        for lay, vals, nvals in layer_tables:
-            for m in study.metrics:
-                if m not in vals:
-                    continue
-                row = {"study": study.name, "cell": cell.hash[:12], "scene": cell.scene_label}
-                for a in study.axes:
-                    row[a.key] = show_value(cell.value(a.key)) if isinstance(cell.value(a.key), list) \
-                        else cell.value(a.key)
-                row.update({"layer": lay, "metric": m, "value": number(vals[m]),
-                            "noise_floor": number(nvals[m]) if m in nvals else None,
-                            "better": M.spec(m).better})
-                rows.append(row)
+        versions = [("mapped", rec["comparison"])]
+        if study.fit:
+            versions.append(("fitted", rec.get("fitted_comparison") or {}))
+        for parameters, cmp in versions:
+            nf = cmp.get("noise_floor") or rec["comparison"].get("noise_floor") or {}
+            layer_tables = [("beauty", cmp.get("metrics", {}), nf.get("metrics", {}))]
+            for lay, vals in cmp.get("layers", {}).items():
+                layer_tables.append((lay, vals, (nf.get("layers") or {}).get(lay, {})))
+            for lay, vals, nvals in layer_tables:
+                for m in study.metrics:
+                    if m not in vals:
+                        continue
+                    row = {"study": study.name, "cell": cell.hash[:12], "scene": cell.scene_label}
+                    for a in study.axes:
+                        row[a.key] = show_value(cell.value(a.key)) if isinstance(cell.value(a.key), list) \
+                            else cell.value(a.key)
+                    if study.fit:
+                        row["parameters"] = parameters
+                    row.update({"layer": lay, "metric": m, "value": number(vals[m]),
+                                "noise_floor": number(nvals[m]) if m in nvals else None,
+                                "better": M.spec(m).better})
+                    rows.append(row)
     return rows
 
 
 def columns(study: Study) -> list[str]:
-    return ["study", "cell", "scene"] + [a.key for a in study.axes] + ["layer", "metric", "value",
-                                                                         "noise_floor", "better"]
+    fitted = ["parameters"] if study.fit else []    # "mapped" or "fitted" (fit = true)
+    return (["study", "cell", "scene"] + [a.key for a in study.axes] + fitted
+            + ["layer", "metric", "value", "noise_floor", "better"])
 
 
 def csv_text(study: Study, rows: list[dict]) -> str:
