@@ -1,4 +1,10 @@
 """``python -m localshade`` — same as the ``localshade`` command."""
-from localshade.cli import entry
+import sys
+
+try:
+    from localshade.cli import entry
+except KeyboardInterrupt:  # Ctrl-C while Python imports the command itself
+    print("localshade: interrupted", file=sys.stderr)
+    sys.exit(130)
 
 entry()

@@ -16,11 +16,14 @@ Variants: ``auto`` means ``cuda_ad_rgb`` where a CUDA driver and GPU exist, else
 """
 from __future__ import annotations
 
+import contextlib
 import glob
 import importlib.metadata
 import os
 import re
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from localshade.errors import RuntimeSetupError
@@ -116,6 +119,43 @@ def resolve_variant(variant: str | None = None) -> str:
     return variant
 
 
+_deferring = 0
+
+
+@contextlib.contextmanager
+def defer_interrupts():
+    """Hold Ctrl-C (SIGINT) until the block is done, then raise :class:`KeyboardInterrupt`.
+
+    Importing Dr.Jit/Mitsuba, setting the variant and registering plugins must not be cut in
+    the middle: an interrupt inside an import leaves a half-made module (a later ``NameError``)
+    and one inside a C call becomes ``SystemError: … returned a result with an exception set``.
+    Nested uses hold the signal until the outermost block ends; off the main thread (where
+    signals cannot be handled) this does nothing.
+    """
+    global _deferring
+    if _deferring or threading.current_thread() is not threading.main_thread():
+        _deferring += 1
+        try:
+            yield
+        finally:
+            _deferring -= 1
+        return
+    got: list = []
+    try:
+        prev = signal.signal(signal.SIGINT, lambda *_: got.append(True))
+    except (ValueError, OSError):  # pragma: no cover - no signal support here
+        yield
+        return
+    _deferring += 1
+    try:
+        yield
+    finally:
+        _deferring -= 1
+        signal.signal(signal.SIGINT, prev)
+    if got:
+        raise KeyboardInterrupt
+
+
 def init(variant: str | None = None):
     """Set up libLLVM and the Mitsuba variant once; return the ``mitsuba`` module.
 
@@ -123,6 +163,11 @@ def init(variant: str | None = None):
     points call :func:`localshade.init` (this, then the plugin registration of
     :mod:`localshade.plugins`).
     """
+    with defer_interrupts():
+        return _init(variant)
+
+
+def _init(variant: str | None):
     global _variant
     import importlib
     explicit = (variant or os.environ.get("LOCALSHADE_VARIANT") or "auto") != "auto"

@@ -44,7 +44,59 @@ def _available():
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # argparse's own errors: one line, exit 2
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {' '.join(message.split())}\n")
+
+    def parse_known_args(self, args=None, namespace=None):
+        if args is not None:
+            args = _split_greedy(self, list(args))
+        return super().parse_known_args(args, namespace)
+
+
+_FILE_SUFFIXES = (".exr", ".xml", ".toml", ".json", ".png", ".html", ".csv")
+
+
+def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]:
+    """Let options of several values (``--fail M=L …``, ``--layers L …``) stand before positionals.
+
+    argparse hands such an option every following word, so ``compare --fail relmse=0.01 ref.exr
+    t.exr`` lost its positionals.  Each value is rewritten as ``--opt=value`` (one value each, the
+    same list), stopping at the first word that is not one: for ``NAME=VALUE`` options a word
+    without ``=``, for the others a file name (a known suffix or a ``/``).
+    """
+    greedy = {}
+    for action in parser._actions:
+        if action.nargs in ("+", "*") and action.option_strings:
+            kv = "=" in str(action.metavar or "")
+            for o in action.option_strings:
+                greedy[o] = kv
+    if not greedy:
+        return argv
+    out: list[str] = []
+    i = 0
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            out += argv[i:]
+            break
+        if tok in greedy:
+            kv = greedy[tok]
+            j = i + 1
+            vals = []
+            while j < len(argv) and not argv[j].startswith("-"):
+                w = argv[j]
+                if (kv and "=" not in w) or (not kv and ("/" in w or w.lower().endswith(_FILE_SUFFIXES))):
+                    break
+                vals.append(w)
+                j += 1
+            if not vals:
+                out.append(tok)            # argparse says what is missing (or takes none for '*')
+            else:
+                out += [f"{tok}={v}" for v in vals]
+            i = j
+            continue
+        out.append(tok)
+        i += 1
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,31 +112,38 @@ def build_parser() -> argparse.ArgumentParser:
     for name, mod in _available().items():
         p = sub.add_parser(name, help=mod.HELP, description=mod.HELP)
         mod.add_arguments(p)
+        # global options are accepted after the subcommand too (SUPPRESS: absent, it keeps the
+        # value parsed before the subcommand)
+        p.add_argument("--variant", default=argparse.SUPPRESS,
+                       help="Mitsuba variant, as before the subcommand (default: auto)")
         p.set_defaults(_run=mod.run, _renders=getattr(mod, "RENDERS", True))
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run one command; return its exit status (the table above)."""
     from localshade.errors import InputError, RuntimeSetupError
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    if not getattr(args, "_run", None):
-        parser.print_help()
-        return 2
+    from localshade.runtime import defer_interrupts
     try:
-        if args.variant:
-            from localshade import runtime
-            runtime.resolve_variant(args.variant)
-            import os
-            os.environ["LOCALSHADE_VARIANT"] = args.variant
-        if args._renders:  # commands that load scenes: libLLVM, variant, localshade's plugins
-            from localshade import plugins
-            plugins.ready()
+        # Start-up (imports, libLLVM, the Mitsuba variant, plugin registration) is not safe to
+        # interrupt: a KeyboardInterrupt inside an import or a C call leaves half-made modules
+        # (NameError later) or a SystemError.  Ctrl-C is held until it is done, then honoured.
+        with defer_interrupts():
+            parser = build_parser()
+            args = parser.parse_args(argv)
+            if not getattr(args, "_run", None):
+                parser.print_help()
+                return 2
+            if args.variant:
+                from localshade import runtime
+                runtime.resolve_variant(args.variant)
+                import os
+                os.environ["LOCALSHADE_VARIANT"] = args.variant
+            if args._renders:  # commands that load scenes: libLLVM, variant, localshade's plugins
+                from localshade import plugins
+                plugins.ready()
         return int(args._run(args) or 0)
-    except InputError as exc:
-        print(f"localshade: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeSetupError as exc:
+    except (InputError, RuntimeSetupError) as exc:
         print(f"localshade: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -92,7 +151,28 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except MemoryError:
+        print("localshade: out of memory (lower --resolution or --spp)", file=sys.stderr)
+        return 2
+    except OSError as exc:  # the environment, not a bug: disk full, a name too long, permissions
+        where = f"{_short_name(exc.filename)}: " if exc.filename else ""
+        print(f"localshade: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except UnicodeEncodeError as exc:  # a non-UTF-8 file name reached a library that needs UTF-8
+        bad = ascii(exc.object[exc.start:exc.end])
+        print(f"localshade: a file name contains bytes that are not UTF-8 ({bad}); rename it", file=sys.stderr)
+        return 2
+
+
+def _short_name(name) -> str:
+    text = str(name)
+    return text if len(text) <= 120 else text[:60] + "…"
 
 
 def entry() -> None:  # console script
-    sys.exit(main())
+    try:
+        code = main()
+    except KeyboardInterrupt:  # between start-up and the command's own handling
+        print("localshade: interrupted", file=sys.stderr)
+        code = 130
+    sys.exit(code)

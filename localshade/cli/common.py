@@ -1,4 +1,9 @@
-"""Arguments and checks shared by the rendering subcommands."""
+"""Arguments and checks shared by the rendering subcommands.
+
+Everything that can be checked before a render is checked here, before anything renders: the
+numeric options against :mod:`localshade.limits`, the EXR compression, and every output location
+(:func:`localshade.io.atomic.check_target`).
+"""
 from __future__ import annotations
 
 import os
@@ -7,20 +12,25 @@ from pathlib import Path
 
 from localshade.errors import InputError
 
+COMPRESSIONS = ("zip", "piz", "zips", "rle", "none", "dwaa", "dwab")
+
 
 def add_scene_arguments(p, *, output: bool = True):
     p.add_argument("scene", help="Mitsuba scene XML file")
     if output:
-        p.add_argument("-o", "--output", required=True, help="output EXR path")
-    p.add_argument("--spp", type=int, default=None, help="samples per pixel (default: the scene's sampler)")
-    p.add_argument("--seed", type=int, default=0, help="sampler seed (default 0)")
+        p.add_argument("-o", "--output", required=True, metavar="OUT.exr", help="output EXR path (must end in .exr)")
+    p.add_argument("--spp", type=int, default=None,
+                   help="samples per pixel, 1 … 2^20 (default: the scene's sampler)")
+    p.add_argument("--seed", type=int, default=0, help="sampler seed, 0 … 2^31-1 (default 0)")
     p.add_argument("--resolution", default=None, metavar="WxH", help="film size (default: the scene's)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="XML $NAME substitution passed to mi.load_file (repeatable)")
+                   help="XML $NAME substitution passed to mi.load_file (repeatable; default: none)")
     p.add_argument("--unsupported", choices=("error", "mask"), default="error",
-                   help="BSDFs with no Phong equivalent: refuse (error) or render black and mask them out of metrics")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
-    p.add_argument("--compression", default="zip", help="EXR compression: zip (default), piz, zips, rle, none; dwaa/dwab are lossy")
+                   help="BSDFs with no Phong equivalent: refuse (error, default) or render black and mask "
+                        "them out of metrics (mask)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (default: a bar on a terminal)")
+    p.add_argument("--compression", default="zip", metavar="NAME",
+                   help="EXR compression: zip (default), piz, zips, rle, none; dwaa/dwab are lossy")
 
 
 def scene_params(items) -> dict:
@@ -34,28 +44,53 @@ def scene_params(items) -> dict:
 
 
 def check_spp_seed(args):
-    if args.spp is not None and args.spp < 1:
-        raise InputError("--spp", f"must be >= 1, got {args.spp}")
-    if args.seed < 0:
-        raise InputError("--seed", f"must be >= 0, got {args.seed}")
+    """Check every numeric option a rendering subcommand has (``--spp``, ``--seed``,
+    ``--tessellate``, ``--max-depth``) and ``--compression`` against their bounds, before rendering."""
+    from localshade import limits
+    if getattr(args, "spp", None) is not None:
+        limits.check_spp(args.spp, "--spp")
+    if getattr(args, "seed", None) is not None:
+        limits.check_seed(args.seed, "--seed")
+    if getattr(args, "tessellate", None) is not None:
+        limits.check_tessellate(args.tessellate, "--tessellate")
+    if getattr(args, "max_depth", None) is not None:
+        limits.check_max_depth(args.max_depth, "--max-depth")
+    comp = getattr(args, "compression", None)
+    if comp is not None and comp not in COMPRESSIONS:
+        raise InputError("--compression", f"unknown EXR compression '{comp}' (choose from {', '.join(COMPRESSIONS)})")
+    if getattr(args, "resolution", None) is not None:
+        from localshade.scene.loading import parse_resolution
+        parse_resolution(args.resolution)
 
 
-def check_output(output, *inputs) -> Path:
-    """Refuse an output path that is one of the inputs or sits in a folder that cannot be written."""
+def check_output(output, *inputs, what: str | None = None, suffix: str | None = None) -> Path:
+    """Refuse, before any work, an output path that is one of the inputs, that is not a regular
+    file (a folder, FIFO, device), lies under a folder that cannot be written, has a name too
+    long for the file system or lacks ``suffix``.  Returns the path (a symbolic link stays a
+    link: writes go through it to its target)."""
+    from localshade.io.atomic import check_target
     out = Path(output)
     for i in inputs:
-        if i is not None and Path(i).exists() and out.exists() and os.path.samefile(out, i):
+        if i is None:
+            continue
+        try:
+            same = os.path.samefile(out, i) or os.path.realpath(i) == os.path.realpath(out)
+        except OSError:
+            same = False
+        if same:
             raise InputError(out, "output path is the same file as an input; choose another name")
-        if i is not None and Path(i).resolve() == out.resolve():
-            raise InputError(out, "output path is the same file as an input; choose another name")
-    parent = out.parent if str(out.parent) else Path(".")
-    if not parent.is_dir():
-        raise InputError(out, f"cannot write: folder '{parent}' does not exist")
-    if not os.access(parent, os.W_OK):
-        raise InputError(out, f"cannot write: folder '{parent}' is not writable")
-    if out.is_dir():
-        raise InputError(out, "output path is a folder")
+    check_target(out, what=what, suffix=suffix)
     return out
+
+
+def check_scene_path(scene) -> None:
+    """A scene path Mitsuba can open: exists, a file, a UTF-8 name (its loader takes only UTF-8)."""
+    p = str(scene)
+    try:
+        p.encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(ascii(p)[1:-1], "the file name is not valid UTF-8, which Mitsuba cannot open; "
+                                         "rename the file") from None
 
 
 def progress_enabled(args) -> bool:

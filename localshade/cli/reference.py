@@ -1,26 +1,32 @@
 """``localshade reference``: the physically based reference (Mitsuba direct/path) as EXR."""
 from __future__ import annotations
 
-from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+from localshade.cli.common import (add_scene_arguments, check_output, check_scene_path, check_spp_seed,
+                                   progress_enabled, scene_params)
 
 HELP = "render the physically based reference with Mitsuba's direct (or path) integrator"
 
 
 def add_arguments(p):
     add_scene_arguments(p)
-    p.add_argument("--integrator", choices=("direct", "path"), default="direct")
-    p.add_argument("--max-depth", type=int, default=6, help="path length for --integrator path")
+    p.add_argument("--integrator", choices=("direct", "path"), default="direct",
+                   help="Mitsuba integrator (default: direct)")
+    p.add_argument("--max-depth", type=int, default=6,
+                   help="path length for --integrator path, -1 (unbounded) or 1 … 1024 (default 6)")
     p.add_argument("--tessellate", type=int, default=0, metavar="N",
-                   help="replace analytic spheres by N-segment meshes (as render --set tessellate=N)")
+                   help="replace analytic spheres by N-segment meshes (as render --set tessellate=N), "
+                        "0 or 3 … 4096 (default 0: off)")
     p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
-                   help="auto: each delta emitter alone, summed (deterministic); joint: as Mitsuba would")
+                   help="auto (default): each delta emitter alone, summed (deterministic); "
+                        "joint: as Mitsuba would")
 
 
 def run(args) -> int:
     from localshade.io.exr import write_exr
     from localshade.scene.loading import parse_resolution
     check_spp_seed(args)
-    out = check_output(args.output, args.scene)
+    check_scene_path(args.scene)
+    out = check_output(args.output, args.scene, what="-o", suffix=".exr")
     from localshade.reference.direct import render_reference
     frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                              integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,

@@ -1,20 +1,27 @@
 """``localshade render``: render a scene with the local Phong model into a layered EXR."""
 from __future__ import annotations
 
-from localshade.cli.common import add_scene_arguments, check_output, check_spp_seed, progress_enabled, scene_params
+from localshade.cli.common import (add_scene_arguments, check_output, check_scene_path, check_spp_seed,
+                                   progress_enabled, scene_params)
 
 HELP = "render a scene with the local Phong model (EXR with ambient/diffuse/specular/... layers)"
 
 
 def add_arguments(p):
     add_scene_arguments(p)
-    p.add_argument("--model", default="physical", help="preset: textbook or physical (default)")
-    p.add_argument("--shading", choices=("unlit", "flat", "gouraud", "phong"), default=None)
-    p.add_argument("--specular", choices=("phong", "blinn", "none"), default=None)
-    p.add_argument("--shadows", action="store_true", default=None, help="trace shadow rays to each light")
+    p.add_argument("--model", default="physical", choices=("textbook", "physical"),
+                   help="preset: textbook or physical (default: physical)")
+    p.add_argument("--shading", choices=("unlit", "flat", "gouraud", "phong"), default=None,
+                   help="interpolation of the shading (default: the preset's, phong in both)")
+    p.add_argument("--specular", choices=("phong", "blinn", "none"), default=None,
+                   help="specular lobe (default: the preset's, phong in both)")
+    p.add_argument("--shadows", action="store_true", default=None,
+                   help="trace shadow rays to each light (default: no shadows, as the local model)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override any local-model setting, e.g. attenuation.key=1,0.1,0.01 (repeatable)")
-    p.add_argument("--per-light", action="store_true", help="also write one light_<id> layer per light")
+                   help="override any local-model setting, e.g. attenuation.key=1,0.1,0.01 (repeatable; "
+                        "default: none)")
+    p.add_argument("--per-light", action="store_true",
+                   help="also write one light_<id> layer per light (default: off)")
 
 
 def build_model(args):
@@ -34,7 +41,8 @@ def run(args) -> int:
     from localshade.io.exr import write_exr
     from localshade.scene.loading import parse_resolution
     check_spp_seed(args)
-    out = check_output(args.output, args.scene)
+    check_scene_path(args.scene)
+    out = check_output(args.output, args.scene, what="-o", suffix=".exr")
     model = build_model(args)
     from localshade.local.render import render_local
     frame = render_local(args.scene, model, spp=args.spp, seed=args.seed,

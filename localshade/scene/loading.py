@@ -136,8 +136,7 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     else:
         path = Path(scene)
         label = str(path)
-        if not path.is_file():
-            raise InputError(path, "no such scene file")
+        _check_scene_file(path)
         try:
             s = mi.load_file(str(path), optimize=False, **(params or {}))
         except Exception as exc:
@@ -147,11 +146,15 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
         raise InputError(label, "the scene has no sensor (add a <sensor> to render it)")
     if not s.emitters():
         raise InputError(label, "the scene has no emitters: nothing lights it")
+    if not s.shapes():
+        raise InputError(label, "the scene has no shapes: nothing to render")
     base = s.sensors()[0]
     res = resolution or tuple(int(x) for x in base.film().crop_size())
     n = int(spp) if spp is not None else int(base.sampler().sample_count())
     if n < 1:
         raise InputError(label if spp is None else "--spp", f"spp must be >= 1, got {n}")
+    from localshade.limits import check_spp
+    check_spp(n, f"{label}: sampler sample_count" if spp is None else "--spp")
     if check_memory:
         check_budget(res, n)
     sensor = _rebuild_sensor(mi, base, res, n, label)
@@ -161,6 +164,28 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if tessellate:
         loaded = tessellated(loaded, tessellate)
     return loaded
+
+
+def _check_scene_file(path: Path) -> None:
+    """A scene file Mitsuba can open, else :class:`InputError` in one line."""
+    text = str(path)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(ascii(text)[1:-1], "the file name is not valid UTF-8, which Mitsuba cannot open; "
+                                            "rename the file") from None
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise InputError(path, "no such scene file") from None
+    except OSError as exc:
+        short = text if len(text) <= 120 else text[:60] + "…"
+        raise InputError(short, f"cannot open the scene: {exc.strerror or exc}") from None
+    import stat
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(path, "is a folder, not a scene file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(path, "is not a regular file (a FIFO or device?), not a scene file")
 
 
 _SENSORS = {"PerspectiveCamera": "perspective", "ThinLensCamera": "thinlens", "OrthographicCamera": "orthographic"}
