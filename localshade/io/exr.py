@@ -82,10 +82,23 @@ def _check_plausible(path: Path) -> None:
     import OpenEXR
     try:
         with OpenEXR.File(str(path), header_only=True) as f:
+            parts = [p.name() or f"#{i}" for i, p in enumerate(f.parts)]
             header = dict(f.header())
     except Exception as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(path, f"not a readable EXR file ({msg})") from None
+    if len(parts) > 1:
+        names = ", ".join(repr(p) for p in parts[:6])
+        raise InputError(path, f"a multipart EXR ({len(parts)} parts: {names}); localshade reads single-part "
+                               "files: extract one (e.g. oiiotool IN.exr --subimage NAME -o OUT.exr)")
+    kind = header.get("type")
+    if kind is not None and getattr(kind, "name", str(kind)) in ("deepscanline", "deeptile"):
+        raise InputError(path, "a deep EXR (several samples per pixel); localshade reads flat images only")
+    tiles = header.get("tiles")
+    mode = getattr(getattr(tiles, "mode", None), "name", "ONE_LEVEL")
+    if tiles is not None and mode != "ONE_LEVEL":
+        raise InputError(path, f"a tiled EXR with {mode.lower().replace('_', ' ')} (mipmapped); localshade "
+                               "reads single-level images: write level 0 only (e.g. oiiotool IN.exr -o OUT.exr)")
     lo, hi = header.get("dataWindow", ((0, 0), (0, 0)))
     w, h = int(hi[0]) - int(lo[0]) + 1, int(hi[1]) - int(lo[1]) + 1
     if w < 1 or h < 1 or w * h > MAX_PIXELS:
@@ -105,8 +118,12 @@ def read_exr(path: str | os.PathLike) -> Frame:
     import OpenEXR
 
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise InputError(path, "is a folder, not an EXR file")
+    if not path.exists():
         raise InputError(path, "no such EXR file")
+    if not path.is_file():
+        raise InputError(path, "is not a regular file (a FIFO or device?), not an EXR file")
     _check_plausible(path)
     try:
         with OpenEXR.File(str(path), separate_channels=True) as f:
@@ -121,10 +138,11 @@ def read_exr(path: str | os.PathLike) -> Frame:
     chans = {}
     for name in order:
         a = raw[name]
+        if a.dtype.kind in "ui":
+            raise InputError(path, f"channel {name} holds UINT data (IDs or counts, not radiance); localshade "
+                                   "compares HALF or FLOAT channels only")
         if a.ndim != 2:
             raise InputError(path, f"channel {name} is not a flat image (shape {a.shape})")
-        if not np.issubdtype(a.dtype, np.floating):
-            a = a.astype(np.float32)
         chans[name] = np.ascontiguousarray(a, dtype=np.float32)
     attrs = {}
     for k, v in header.items():
