@@ -6,13 +6,28 @@
 ``seed`` give images registered sample for sample.
 
 Long renders are split into passes of at most :data:`SAMPLES_PER_PASS` samples (a progress bar
-counts them); pass ``i`` uses seed ``seed + i·PASS_SEED_STRIDE``, and pixels average the
-passes (equal sample counts, box filter).  A single-pass render equals ``mi.render(seed=seed)``.
+counts them); pass ``i`` uses seed ``(seed + i·PASS_SEED_STRIDE) mod 2³²``, and pixels average
+the passes (equal sample counts, box filter).  A single-pass render equals ``mi.render(seed=seed)``.
+
+**Bit-for-bit repeatable.**  The film adds a pixel's samples with atomic scatter-adds, whose
+order is fixed only inside one block of work of Dr.Jit's LLVM backend (:data:`LLVM_BLOCK` lanes,
+one worker thread each); a pixel whose samples straddle two blocks gets its float32 sum in
+whatever order the threads ran (1-ulp differences between runs).  The samples of a pixel are
+adjacent in the wavefront, so :func:`pass_schedule` picks a per-pass sample count that divides
+:data:`LLVM_BLOCK` (or a pass small enough to be one block); each pass is developed, and the
+passes are summed in pass order in float64.  Same inputs → the same bits, across processes and
+runs (tested in ``tests/test_faults.py``).  (A CUDA device orders its atomics freely: there the
+guarantee does not hold.)
+
+A pass's pixels that are not finite (inf/NaN radiance: an overflowing setting) are an error,
+never a silent output (:func:`check_finite`).
 """
 from __future__ import annotations
 
 import contextlib
 import json
+import math
+import re
 import signal
 import threading
 import time
@@ -20,11 +35,14 @@ import time
 import numpy as np
 
 from localshade._version import __version__
+from localshade.errors import InputError, UnsupportedError
 from localshade.local.config import LocalModel
 from localshade.io.frame import Frame
 from localshade.scene.loading import SAMPLES_PER_PASS, LoadedScene, load_scene, tessellated
 
 PASS_SEED_STRIDE = 1_000_003
+#: lanes per block of work in Dr.Jit's LLVM backend (a block runs on one thread, in order)
+LLVM_BLOCK = 16384
 
 
 @contextlib.contextmanager
@@ -49,14 +67,106 @@ def _interrupts():
         signal.signal(signal.SIGINT, prev)
 
 
-def pass_schedule(resolution, spp: int) -> list[int]:
-    """Samples per pixel of each pass (equal sizes, at most SAMPLES_PER_PASS samples each)."""
+def pass_schedule(resolution, spp: int, *, sampler: str = "IndependentSampler") -> list[int]:
+    """Samples per pixel of each pass (they sum to ``spp``).
+
+    Each pass holds at most :data:`SAMPLES_PER_PASS` samples, and its count either divides
+    :data:`LLVM_BLOCK` or the pass fits one block, so that every pixel's samples are summed in a
+    fixed order (see the module docstring); each count is one that ``sampler`` (a Mitsuba
+    sampler class name) takes as is (a stratified sampler rounds up to a square).  Where equal
+    passes of such a size exist they are used (as before); otherwise ``spp`` is split into powers
+    of four (``8281 = 2·4096 + 64 + 16 + 2·4 + 1``): few passes, every one deterministic.
+    """
     w, h = resolution
-    per = max(1, SAMPLES_PER_PASS // max(1, w * h))
+    px = max(1, w * h)
+    per = max(1, SAMPLES_PER_PASS // px)
     n = -(-spp // per)
     while spp % n:
         n += 1
-    return [spp // n] * n
+    s = spp // n
+    if (px * s <= LLVM_BLOCK or LLVM_BLOCK % s == 0) and (n == 1 or _sampler_takes(sampler, s)):
+        return [s] * n
+    cap = 1
+    while cap * 4 <= min(per, LLVM_BLOCK) and _sampler_takes(sampler, cap * 4):
+        cap *= 4
+    out = [cap] * (spp // cap)
+    rest = spp % cap
+    piece = cap
+    while rest:
+        piece //= 4
+        while piece and rest >= piece and _sampler_takes(sampler, piece):
+            out.append(piece)
+            rest -= piece
+        if piece <= 1:
+            out += [1] * rest
+            break
+    return out
+
+
+def _sampler_takes(sampler: str, n: int) -> bool:
+    """Whether a Mitsuba sampler keeps a sample count of ``n`` (rather than rounding it)."""
+    if sampler == "StratifiedSampler":
+        return math.isqrt(n) ** 2 == n
+    if sampler == "LowDiscrepancySampler":
+        return n & (n - 1) == 0
+    if sampler == "OrthogonalSampler":
+        return n in (1, 4)
+    return True
+
+
+def pass_seed(seed: int, i: int) -> int:
+    """Seed of pass ``i``: ``(seed + i·PASS_SEED_STRIDE) mod 2³²`` — inside Mitsuba's 32-bit seed
+    for every pass, distinct for the passes of one render (the stride is odd)."""
+    return (int(seed) + i * PASS_SEED_STRIDE) % (1 << 32)
+
+
+def check_finite(frame: Frame, label: str) -> None:
+    """Raise :class:`InputError` if a radiance channel (beauty or a colour layer) holds inf/NaN.
+
+    Overflow (e.g. ``--set attenuation=1e-50,0,0 --set attenuation_clamp=false``) would
+    otherwise write inf pixels that every later step treats as data.
+    """
+    bad = {}
+    with np.errstate(all="ignore"):
+        for name, a in frame.channels.items():
+            if name in ("R", "G", "B", "A") or name.rpartition(".")[2] in ("R", "G", "B"):
+                n = int(a.size - np.count_nonzero(np.isfinite(a)))
+                if n:
+                    bad[name] = n
+    if bad:
+        layers = sorted({k.rpartition(".")[0] or "beauty" for k in bad})
+        pixels = max(bad.values())
+        raise InputError(label, f"the render has non-finite (inf/NaN) values in {pixels} pixel(s) of "
+                                f"{', '.join(layers)}: a setting overflows float32 (e.g. a tiny attenuation "
+                                "with attenuation_clamp=false); nothing was written")
+
+
+@contextlib.contextmanager
+def _mitsuba_errors(loaded: LoadedScene):
+    """Turn Mitsuba's "not implemented" render errors into an :class:`UnsupportedError` naming the
+    scene objects that need it (e.g. a bump map's ``eval_1_grad`` in the ``direct`` integrator)."""
+    try:
+        yield
+    except RuntimeError as exc:
+        msgs = []
+        e = exc
+        while e is not None and len(msgs) < 8:
+            msgs.append(str(e))
+            e = e.__cause__ or e.__context__
+        text = " ".join(msgs)
+        m = re.search(r"(\w+)::(\w+)\(\): not implemented", text)
+        if m is None:
+            raise
+        kinds = {"eval_1_grad": ("BumpMap",), "eval_3": ("NormalMap",)}.get(m.group(2), ())
+        names = []
+        for shape in loaded.scene.shapes():
+            b = shape.bsdf()
+            if b is not None and b.class_name() in kinds:
+                names.append(f"bsdf '{b.id()}' ({b.class_name()}) of shape '{shape.id()}'")
+        who = "; ".join(names[:4]) if names else "a texture in this scene"
+        raise UnsupportedError(loaded.label, f"Mitsuba cannot render {who}: {m.group(1)}::{m.group(2)}() is not "
+                                             "implemented for its texture (e.g. a bump map over a procedural "
+                                             "texture such as checkerboard); use a bitmap texture") from None
 
 
 def versions() -> dict:
@@ -74,18 +184,22 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     """
     import drjit as dr
     import mitsuba as mi
-    schedule = pass_schedule(loaded.resolution, loaded.spp)
+    schedule = pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
     if len(schedule) == 1 and channel_names is not None:
-        with _interrupts() as interrupted:
-            frame = _render_planar(loaded, integrator, spp=schedule[0], seed=seed, channel_names=channel_names)
+        with _interrupts() as interrupted, _mitsuba_errors(loaded):
+            frame = _render_planar(loaded, integrator, spp=schedule[0], seed=pass_seed(seed, 0),
+                                   channel_names=channel_names)
         if interrupted or integrator.should_stop():
             raise KeyboardInterrupt
         if frame is not None:
+            check_finite(frame, loaded.label)
             return frame
     # Passes accumulate on the device, in float64 when there are several (the same float32 ->
     # float64 conversions, sums in pass order, division and rounding to float32 as NumPy did on
-    # the host): no per-pass host copy of the whole film.
+    # the host): no per-pass host copy of the whole film.  Unequal passes are weighted by their
+    # sample counts.
     multi = len(schedule) > 1
+    equal = len(set(schedule)) == 1
     acc = None
     shape = None
     bar = None
@@ -94,11 +208,13 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
         bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
     try:
         for i, spp in enumerate(schedule):
-            with _interrupts() as interrupted:
+            with _interrupts() as interrupted, _mitsuba_errors(loaded):
                 img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
-                                seed=seed + i * PASS_SEED_STRIDE)
+                                seed=pass_seed(seed, i))
                 shape = tuple(img.shape)
                 a = mi.Float64(img.array) if multi else mi.Float(img.array)
+                if not equal:
+                    a = a * spp
                 acc = a if acc is None else acc + a
                 dr.eval(acc)                      # the pass renders here
             # Mitsuba's own handler may have taken the signal: it cancels the integrator
@@ -110,7 +226,7 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
         if bar is not None:
             bar.close()
     if multi:
-        acc = mi.Float(acc / len(schedule))
+        acc = mi.Float(acc / (len(schedule) if equal else sum(schedule)))
     dr.sync_thread()
     if channel_names is None:
         bmp = loaded.sensor.film().bitmap()
@@ -119,7 +235,9 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     if len(channel_names) != shape[2]:
         raise RuntimeError(f"film has {shape[2]} channels but {len(channel_names)} names")
     planes = _planes(acc, shape)
-    return Frame({name: planes[i] for i, name in enumerate(channel_names)})
+    frame = Frame({name: planes[i] for i, name in enumerate(channel_names)})
+    check_finite(frame, loaded.label)
+    return frame
 
 
 def _planes(values, shape):
