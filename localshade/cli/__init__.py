@@ -128,6 +128,8 @@ def main(argv: list[str] | None = None) -> int:
         # Start-up (imports, libLLVM, the Mitsuba variant, plugin registration) is not safe to
         # interrupt: a KeyboardInterrupt inside an import or a C call leaves half-made modules
         # (NameError later) or a SystemError.  Ctrl-C is held until it is done, then honoured.
+        import warnings
+        warnings.showwarning = _one_line_warning
         with defer_interrupts():
             parser = build_parser()
             args = parser.parse_args(argv)
@@ -162,6 +164,13 @@ def main(argv: list[str] | None = None) -> int:
         bad = ascii(exc.object[exc.start:exc.end])
         print(f"localshade: a file name contains bytes that are not UTF-8 ({bad}); rename it", file=sys.stderr)
         return 2
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings as one line ``localshade: warning: …`` (no source file and line of the library)."""
+    text = " ".join(str(message).split())
+    kind = "" if issubclass(category, UserWarning) else f" ({category.__name__})"
+    print(f"localshade: warning{kind}: {text}", file=file or sys.stderr)
 
 
 def _short_name(name) -> str:

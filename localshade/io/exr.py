@@ -7,6 +7,13 @@ provenance as string attributes prefixed ``localshade:``.  Arrays are made C-con
 before they are handed to OpenEXR (a transposed view would be written wrong without an error).
 
 Channel order in the file is alphabetical (an EXR rule); :func:`read_exr` restores beauty first.
+
+Writing compresses chunks on OpenEXR's own thread pool (:func:`exr_threads`: one thread per CPU,
+``LOCALSHADE_EXR_THREADS`` overrides, 0 writes on the calling thread only); the bytes written are
+the same whatever the thread count (chunks are compressed independently and stored in line order).
+
+Reading refuses, in one line, what it cannot take as a radiance image: multipart, deep and
+mipmapped/ripmapped files, UINT channels, folders and other non-regular files.
 """
 from __future__ import annotations
 
@@ -40,6 +47,24 @@ def _attr_value(v):
     return json.dumps(v, sort_keys=True, default=str)
 
 
+_threads_set = False
+
+
+def exr_threads() -> int:
+    """Set (once) and return the size of OpenEXR's global thread pool used for writing."""
+    global _threads_set
+    import OpenEXR
+    if not _threads_set:
+        env = os.environ.get("LOCALSHADE_EXR_THREADS")
+        try:
+            n = int(env) if env is not None else (os.cpu_count() or 1)
+        except ValueError:
+            raise InputError("LOCALSHADE_EXR_THREADS", f"must be an integer >= 0, got {env!r}") from None
+        OpenEXR.set_global_thread_count(max(0, min(n, 64)))
+        _threads_set = True
+    return int(OpenEXR.global_thread_count())
+
+
 def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip",
               half: bool = False) -> None:
     """Write ``frame`` to ``path`` atomically (temporary file, then rename).
@@ -61,6 +86,7 @@ def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip"
         header[key] = _attr_value(v)
     dtype = np.float16 if half else np.float32
     channels = {k: np.ascontiguousarray(v, dtype=dtype) for k, v in frame.channels.items()}
+    exr_threads()
     with atomic.atomic_path(path) as tmp:
         with OpenEXR.File(header, channels) as f:
             f.write(str(tmp))
