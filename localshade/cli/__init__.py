@@ -61,23 +61,26 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
     argparse hands such an option every following word, so ``compare --fail relmse=0.01 ref.exr
     t.exr`` lost its positionals.  Each value is rewritten as ``--opt=value`` (one value each, the
     same list), stopping at the first word that is not one: for ``NAME=VALUE`` options a word
-    without ``=``, for the others a file name (a known suffix or a ``/``).
+    without ``=``, for the others a file name (a known suffix or a ``/``).  An option of ``*``
+    values given none moves to the end, where it takes none.
     """
-    greedy = {}
+    greedy, star = {}, set()
     for action in parser._actions:
         if action.nargs in ("+", "*") and action.option_strings:
             kv = "=" in str(action.metavar or "")
             for o in action.option_strings:
                 greedy[o] = kv
+                if action.nargs == "*":
+                    star.add(o)
     if not greedy:
         return argv
     out: list[str] = []
+    tail: list[str] = []           # options of none ('*'), moved last so that they take nothing
     i = 0
     while i < len(argv):
         tok = argv[i]
         if tok == "--":
-            out += argv[i:]
-            break
+            return out + tail + argv[i:]
         if tok in greedy:
             kv = greedy[tok]
             j = i + 1
@@ -89,14 +92,14 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
                 vals.append(w)
                 j += 1
             if not vals:
-                out.append(tok)            # argparse says what is missing (or takes none for '*')
+                (tail if tok in star else out).append(tok)   # '+' of none: argparse says so
             else:
                 out += [f"{tok}={v}" for v in vals]
             i = j
             continue
         out.append(tok)
         i += 1
-    return out
+    return out + tail
 
 
 def build_parser() -> argparse.ArgumentParser:

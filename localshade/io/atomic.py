@@ -15,14 +15,16 @@ What a target may be (:func:`check_target`, called before any work and again at 
 The folder must exist, be a real writable folder (probed by creating and removing a file, which
 also catches ``/proc``, ``/sys`` and read-only mounts, and works for root), have a name
 Mitsuba/OpenEXR can open (UTF-8), and the file name must fit the file system's limit.  The
-temporary name has a fixed length, ``.localshade-XXXXXXXX.tmp<suffix>``, so a name close to the
-limit still works.
+temporary name has a fixed length, ``.localshade-<pid>-XXXXXXXX.tmp<suffix>``, so a name close to
+the limit still works; a writer killed mid-write (kill -9) leaves one, and the next write into
+that folder removes it once its process is gone (:func:`clean_leftovers`).
 """
 from __future__ import annotations
 
 import contextlib
 import errno
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -141,7 +143,7 @@ def check_target(path: str | os.PathLike, *, what: str | None = None, suffix: st
         raise InputError(path, f"cannot write: folder '{parent}' is not writable")
     if probe:
         try:
-            fd, tmp = tempfile.mkstemp(prefix=_TMP_PREFIX, suffix=".probe", dir=parent)
+            fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{os.getpid()}-", suffix=".probe", dir=parent)
             os.close(fd)
             os.unlink(tmp)
         except OSError as exc:
@@ -163,8 +165,9 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     target = check_target(path, probe=False)
     if suffix is None:
         suffix = ".tmp" + target.suffix[:16]
+    clean_leftovers(target.parent)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=_TMP_PREFIX, suffix=suffix, dir=target.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f"{_TMP_PREFIX}{os.getpid()}-", suffix=suffix, dir=target.parent)
     except OSError as exc:
         raise InputError(path, f"cannot write: {exc.strerror or exc}") from None
     os.close(fd)
@@ -196,9 +199,38 @@ def write_text(path: str | os.PathLike, text: str) -> None:
 
 
 def leftovers(folder: str | os.PathLike) -> list[Path]:
-    """Temporary files an interrupted or killed writer left in ``folder`` (``.localshade-*``)."""
+    """Temporary files of writers in ``folder`` (``.localshade-<pid>-*``), live or dead."""
     folder = Path(folder)
     try:
         return sorted(p for p in folder.iterdir() if p.name.startswith(_TMP_PREFIX))
     except OSError:
         return []
+
+
+_PID = re.compile(re.escape(_TMP_PREFIX) + r"(\d+)-")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:       # exists, owned by someone else
+        return True
+    return True
+
+
+def clean_leftovers(folder: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files of writers that no longer run (killed mid-write); return them.
+
+    A temporary name carries its writer's process id; a file whose process is gone can never be
+    renamed into place.  Files of live processes (a concurrent writer) are left alone.
+    """
+    removed = []
+    for p in leftovers(folder):
+        m = _PID.match(p.name)
+        if m and int(m.group(1)) != os.getpid() and not _alive(int(m.group(1))):
+            with contextlib.suppress(OSError):
+                p.unlink()
+                removed.append(p)
+    return removed

@@ -17,6 +17,7 @@ mipmapped/ripmapped files, UINT channels, folders and other non-regular files.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -107,7 +108,7 @@ def _check_plausible(path: Path) -> None:
     """
     import OpenEXR
     try:
-        with OpenEXR.File(str(path), header_only=True) as f:
+        with _opened(path) as src, OpenEXR.File(src, header_only=True) as f:
             parts = [p.name() or f"#{i}" for i, p in enumerate(f.parts)]
             header = dict(f.header())
     except Exception as exc:
@@ -136,6 +137,20 @@ def _check_plausible(path: Path) -> None:
                                f"{path.stat().st_size} bytes")
 
 
+@contextlib.contextmanager
+def _opened(path: Path):
+    """The file name for OpenEXR, or an open binary stream where the name is not UTF-8 (the
+    bindings take only UTF-8 names)."""
+    try:
+        name = str(path)
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        with open(path, "rb") as f:
+            yield f
+        return
+    yield name
+
+
 def read_exr(path: str | os.PathLike) -> Frame:
     """Read an EXR into a :class:`Frame` (float32 channels, beauty R,G,B,A first).
 
@@ -152,7 +167,7 @@ def read_exr(path: str | os.PathLike) -> Frame:
         raise InputError(path, "is not a regular file (a FIFO or device?), not an EXR file")
     _check_plausible(path)
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
+        with _opened(path) as src, OpenEXR.File(src, separate_channels=True) as f:
             header = dict(f.header())
             raw = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
     except Exception as exc:  # OpenEXR raises plain Exceptions for corrupt data
