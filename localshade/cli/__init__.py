@@ -1,7 +1,9 @@
 """The ``localshade`` command line: a table of subcommands that also feeds ``--help``.
 
 Each subcommand lives in its own module ``localshade.cli.<name>`` with ``HELP`` (one line),
-``add_arguments(parser)`` and ``run(args) -> int``.  This module is the only place that turns
+``add_arguments(parser)`` and ``run(args) -> int``; optionally ``check(args)``, run before
+Mitsuba starts, for the checks that need no scene (options, output locations), and
+``RENDERS = False`` for commands that never load a scene.  This module is the only place that turns
 errors into exit codes:
 
 ====  =======================================================================
@@ -119,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
         # value parsed before the subcommand)
         p.add_argument("--variant", default=argparse.SUPPRESS,
                        help="Mitsuba variant, as before the subcommand (default: auto)")
-        p.set_defaults(_run=mod.run, _renders=getattr(mod, "RENDERS", True))
+        p.set_defaults(_run=mod.run, _renders=getattr(mod, "RENDERS", True), _check=getattr(mod, "check", None))
     return parser
 
 
@@ -144,6 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                 runtime.resolve_variant(args.variant)
                 import os
                 os.environ["LOCALSHADE_VARIANT"] = args.variant
+            if args._check is not None:  # options and outputs, before Mitsuba starts (fast refusals)
+                args._check(args)
             if args._renders:  # commands that load scenes: libLLVM, variant, localshade's plugins
                 from localshade import plugins
                 plugins.ready()

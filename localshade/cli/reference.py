@@ -21,12 +21,17 @@ def add_arguments(p):
                         "joint: as Mitsuba would")
 
 
+def check(args):
+    """Everything that needs no scene: options, the scene's name, the output location."""
+    check_spp_seed(args)
+    check_scene_path(args.scene)
+    return check_output(args.output, args.scene, what="-o", suffix=".exr")
+
+
 def run(args) -> int:
     from localshade.io.exr import write_exr
     from localshade.scene.loading import parse_resolution
-    check_spp_seed(args)
-    check_scene_path(args.scene)
-    out = check_output(args.output, args.scene, what="-o", suffix=".exr")
+    out = check(args)
     from localshade.reference.direct import render_reference
     frame = render_reference(args.scene, spp=args.spp, seed=args.seed, resolution=parse_resolution(args.resolution),
                              integrator=args.integrator, mode=args.mode, max_depth=args.max_depth,

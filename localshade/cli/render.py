@@ -37,12 +37,17 @@ def build_model(args):
     return apply_overrides(model, sets)
 
 
+def check(args):
+    """Everything that needs no scene: options, the scene's name, the output location."""
+    check_spp_seed(args)
+    check_scene_path(args.scene)
+    return check_output(args.output, args.scene, what="-o", suffix=".exr")
+
+
 def run(args) -> int:
     from localshade.io.exr import write_exr
     from localshade.scene.loading import parse_resolution
-    check_spp_seed(args)
-    check_scene_path(args.scene)
-    out = check_output(args.output, args.scene, what="-o", suffix=".exr")
+    out = check(args)
     model = build_model(args)
     from localshade.local.render import render_local
     frame = render_local(args.scene, model, spp=args.spp, seed=args.seed,
