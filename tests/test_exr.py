@@ -116,3 +116,64 @@ def test_no_partial_file_when_writing_fails(tmp_path, monkeypatch):
     with pytest.raises(Boom):
         write_exr(out, sample_frame())
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("threads", [0, 1, 4])
+def test_threaded_writing_gives_the_same_bytes(tmp_path, threads, monkeypatch):
+    """OpenEXR's thread pool compresses chunks in parallel; the file must not change."""
+    import OpenEXR
+    import localshade.io.exr as exr
+    f = sample_frame(h=64, w=48)
+    write_exr(tmp_path / "ref.exr", f)
+    before = OpenEXR.global_thread_count()
+    monkeypatch.setenv("LOCALSHADE_EXR_THREADS", str(threads))
+    monkeypatch.setattr(exr, "_threads_set", False)
+    try:
+        write_exr(tmp_path / "t.exr", f)
+        assert OpenEXR.global_thread_count() == threads
+    finally:
+        OpenEXR.set_global_thread_count(before)
+    assert (tmp_path / "t.exr").read_bytes() == (tmp_path / "ref.exr").read_bytes()
+
+
+def _zeros(w=4, h=4):
+    return np.zeros((h, w), np.float32)
+
+
+def test_inputs_that_are_not_one_radiance_image(tmp_path):
+    """Multipart, mipmapped, UINT and non-file inputs: one InputError each, naming the problem."""
+    import OpenEXR
+    from localshade.errors import InputError
+    hdr = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    z = _zeros()
+    with OpenEXR.File([OpenEXR.Part(dict(hdr), {"R": z, "G": z, "B": z}, name=n) for n in ("left", "right")]) as f:
+        f.write(str(tmp_path / "multi.exr"))
+    with OpenEXR.File(hdr, {"R": np.zeros((4, 4), np.uint32), "G": z, "B": z}) as f:
+        f.write(str(tmp_path / "uint.exr"))
+    t = OpenEXR.TileDescription()
+    t.xSize, t.ySize, t.mode = 2, 2, OpenEXR.MIPMAP_LEVELS
+    with OpenEXR.File({**hdr, "type": OpenEXR.tiledimage, "tiles": t}, {"R": z, "G": z, "B": z}) as f:
+        f.write(str(tmp_path / "mip.exr"))
+    (tmp_path / "dir.exr").mkdir()
+    expect = {"multi.exr": "multipart EXR (2 parts: 'left', 'right')", "uint.exr": "channel R holds UINT data",
+              "mip.exr": "mipmap levels", "dir.exr": "is a folder", "none.exr": "no such EXR file"}
+    for name, text in expect.items():
+        with pytest.raises(InputError) as e:
+            read_exr(tmp_path / name)
+        print(e.value)
+        assert text in str(e.value) and name in str(e.value)
+
+
+def test_single_level_tiled_and_non_utf8_names_are_read(tmp_path):
+    import OpenEXR
+    import os
+    t = OpenEXR.TileDescription()
+    t.xSize, t.ySize, t.mode = 2, 2, OpenEXR.ONE_LEVEL
+    ramp = np.arange(16, dtype=np.float32).reshape(4, 4)
+    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.tiledimage, "tiles": t},
+                      {"R": ramp, "G": ramp, "B": ramp}) as f:
+        f.write(str(tmp_path / "tiled.exr"))
+    assert np.array_equal(read_exr(tmp_path / "tiled.exr").channels["G"], ramp)
+    odd = tmp_path / os.fsdecode(b"n\xe9.exr")
+    write_exr(odd, sample_frame())
+    assert read_exr(odd).size == (5, 7)

@@ -170,3 +170,33 @@ def test_ctrl_c_during_study(tmp_path):
     code, err = _interrupt(["study", "s.toml", "--out", "out"], tmp_path)
     assert code == 130, err
     assert _partial_files(tmp_path) == []
+
+
+@settings(max_examples=300, deadline=None)
+@given(w=st.integers(1, 4096), h=st.integers(1, 4096), spp=st.integers(1, 1 << 20),
+       sampler=st.sampled_from(["IndependentSampler", "StratifiedSampler", "LowDiscrepancySampler",
+                                "MultijitterSampler"]))
+def test_pass_schedule_keeps_each_pixel_in_one_block(w, h, spp, sampler):
+    """Every pass fits the pass budget, keeps each pixel's samples inside one Dr.Jit LLVM block
+    (its count divides the block, or the pass is one block), is a count the sampler keeps, and
+    the passes add up to spp — the conditions of a bit-for-bit repeatable render."""
+    from localshade.local.render import LLVM_BLOCK, SAMPLES_PER_PASS, _sampler_takes, pass_schedule
+    sched = pass_schedule((w, h), spp, sampler=sampler)
+    assert sum(sched) == spp
+    cap = 1
+    while cap * 4 <= min(SAMPLES_PER_PASS // (w * h), LLVM_BLOCK):
+        cap *= 4
+    assert len(sched) <= spp // cap + 3 * 10 + 1          # full passes, then at most 3 per power of 4
+    for s in sched:
+        assert w * h * s <= max(SAMPLES_PER_PASS, w * h)
+        assert LLVM_BLOCK % s == 0 or w * h * s <= LLVM_BLOCK
+        assert len(sched) == 1 or _sampler_takes(sampler, s)
+
+
+def test_pass_seeds_fit_32_bits_and_differ():
+    from localshade.limits import MAX_SEED
+    from localshade.local.render import pass_seed
+    seeds = [pass_seed(MAX_SEED, i) for i in range(1 << 12)] + [pass_seed(MAX_SEED, (1 << 20) - 1)]
+    assert all(0 <= s < 1 << 32 for s in seeds)
+    assert len(set(seeds)) == len(seeds)
+    assert pass_seed(7, 0) == 7 and pass_seed(0, 1) == 1_000_003       # unchanged where it fitted

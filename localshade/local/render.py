@@ -73,9 +73,9 @@ def pass_schedule(resolution, spp: int, *, sampler: str = "IndependentSampler") 
     Each pass holds at most :data:`SAMPLES_PER_PASS` samples, and its count either divides
     :data:`LLVM_BLOCK` or the pass fits one block, so that every pixel's samples are summed in a
     fixed order (see the module docstring); each count is one that ``sampler`` (a Mitsuba
-    sampler class name) takes as is (a stratified sampler rounds up to a square).  Where equal
-    passes of such a size exist they are used (as before); otherwise ``spp`` is split into powers
-    of four (``8281 = 2·4096 + 64 + 16 + 2·4 + 1``): few passes, every one deterministic.
+    sampler class name) takes as is (a stratified sampler rounds up to a square).  Equal passes
+    of such a size are used (as before) unless splitting ``spp`` into powers of two (of four for
+    a sampler that takes only squares: ``8281 = 2·4096 + 64 + 16 + 2·4 + 1``) gives fewer passes.
     """
     w, h = resolution
     px = max(1, w * h)
@@ -84,22 +84,26 @@ def pass_schedule(resolution, spp: int, *, sampler: str = "IndependentSampler") 
     while spp % n:
         n += 1
     s = spp // n
-    if (px * s <= LLVM_BLOCK or LLVM_BLOCK % s == 0) and (n == 1 or _sampler_takes(sampler, s)):
-        return [s] * n
+    equal = [s] * n
+    if n == 1 and (px * s <= LLVM_BLOCK or LLVM_BLOCK % s == 0):
+        return equal
+    base = 2 if _sampler_takes(sampler, 2) else 4    # squares only: powers of four
     cap = 1
-    while cap * 4 <= min(per, LLVM_BLOCK) and _sampler_takes(sampler, cap * 4):
-        cap *= 4
+    while cap * base <= min(per, LLVM_BLOCK) and _sampler_takes(sampler, cap * base):
+        cap *= base
     out = [cap] * (spp // cap)
     rest = spp % cap
     piece = cap
     while rest:
-        piece //= 4
+        piece //= base
         while piece and rest >= piece and _sampler_takes(sampler, piece):
             out.append(piece)
             rest -= piece
         if piece <= 1:
             out += [1] * rest
             break
+    if (px * s <= LLVM_BLOCK or LLVM_BLOCK % s == 0) and _sampler_takes(sampler, s) and n <= len(out):
+        return equal             # equal passes, as before, where they are as few
     return out
 
 
