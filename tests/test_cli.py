@@ -190,3 +190,40 @@ def test_mismatched_sizes(tmp_path, capsys, mi):
     assert run_cli("compare", a, b) == 2
     err = capsys.readouterr().err
     assert "a.exr" in err or "b.exr" in err
+
+
+def test_every_option_has_help_with_its_default():
+    """#15 item 11: `ladder --help` had no text for most options, `--shading/--specular` and
+    `--unsupported` did not say their default."""
+    import argparse
+    from localshade.cli import build_parser
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    missing = []
+    for name, p in sub.choices.items():
+        for a in p._actions:
+            if not a.option_strings or a.dest == "help":
+                continue
+            if not a.help:
+                missing.append(f"{name} {a.option_strings[0]}: no help")
+            elif a.default not in (None, False, [], argparse.SUPPRESS) and "default" not in a.help:
+                missing.append(f"{name} {a.option_strings[0]}: no default in {a.help!r}")
+    assert missing == []
+    helps = {a.option_strings[0]: a.help for a in sub.choices["render"]._actions if a.option_strings}
+    assert "default" in helps["--shading"] and "default" in helps["--specular"] and "default" in helps["--unsupported"]
+
+
+def test_greedy_options_leave_the_positionals(tmp_path):
+    """#15 item 10: `compare --fail relmse=0.01 ref.exr local.exr` lost its positionals."""
+    from localshade.cli import build_parser
+    p = build_parser()
+    a = p.parse_args(["compare", "--fail", "relmse=0.01", "rmse=2", "ref.exr", "t.exr"])
+    assert (a.reference, a.test, a.fail) == ("ref.exr", "t.exr", ["relmse=0.01", "rmse=2"])
+    a = p.parse_args(["compare", "--layers", "diffuse", "specular", "ref.exr", "t.exr", "--json", "x.json"])
+    assert (a.reference, a.test, a.layers) == ("ref.exr", "t.exr", ["diffuse", "specular"])
+    a = p.parse_args(["compare", "--layers", "ref.exr", "t.exr"])
+    assert (a.reference, a.test, a.layers) == ("ref.exr", "t.exr", [])
+    a = p.parse_args(["render", "s.xml", "--variant", "llvm_ad_rgb", "-o", "o.exr"])
+    assert a.variant == "llvm_ad_rgb"
+    a = p.parse_args(["--variant", "llvm_ad_rgb", "render", "s.xml", "-o", "o.exr"])
+    assert a.variant == "llvm_ad_rgb"

@@ -61,23 +61,21 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
     """Let options of several values (``--fail M=L …``, ``--layers L …``) stand before positionals.
 
     argparse hands such an option every following word, so ``compare --fail relmse=0.01 ref.exr
-    t.exr`` lost its positionals.  Each value is rewritten as ``--opt=value`` (one value each, the
-    same list), stopping at the first word that is not one: for ``NAME=VALUE`` options a word
-    without ``=``, for the others a file name (a known suffix or a ``/``).  An option of ``*``
-    values given none moves to the end, where it takes none.
+    t.exr`` lost its positionals.  The option's values end at the first word that is not one (for
+    ``NAME=VALUE`` options a word without ``=``, for the others a file name: a known suffix or a
+    ``/``), and the option with its values moves to the end of the line, where it can take
+    nothing else.
     """
-    greedy, star = {}, set()
+    greedy = {}
     for action in parser._actions:
         if action.nargs in ("+", "*") and action.option_strings:
             kv = "=" in str(action.metavar or "")
             for o in action.option_strings:
                 greedy[o] = kv
-                if action.nargs == "*":
-                    star.add(o)
     if not greedy:
         return argv
     out: list[str] = []
-    tail: list[str] = []           # options of none ('*'), moved last so that they take nothing
+    tail: list[str] = []
     i = 0
     while i < len(argv):
         tok = argv[i]
@@ -86,17 +84,12 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
         if tok in greedy:
             kv = greedy[tok]
             j = i + 1
-            vals = []
             while j < len(argv) and not argv[j].startswith("-"):
                 w = argv[j]
                 if (kv and "=" not in w) or (not kv and ("/" in w or w.lower().endswith(_FILE_SUFFIXES))):
                     break
-                vals.append(w)
                 j += 1
-            if not vals:
-                (tail if tok in star else out).append(tok)   # '+' of none: argparse says so
-            else:
-                out += [f"{tok}={v}" for v in vals]
+            tail += argv[i:j]
             i = j
             continue
         out.append(tok)
@@ -106,6 +99,7 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
 
 def build_parser() -> argparse.ArgumentParser:
     from localshade._version import __version__
+    from localshade.cli.common import fill_help
     parser = _Parser(prog="localshade",
                      description="Measure how far the local Phong model departs from Mitsuba's "
                                  "physically based direct illumination.")
@@ -121,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
         # value parsed before the subcommand)
         p.add_argument("--variant", default=argparse.SUPPRESS,
                        help="Mitsuba variant, as before the subcommand (default: auto)")
+        fill_help(p)
         p.set_defaults(_run=mod.run, _renders=getattr(mod, "RENDERS", True), _check=getattr(mod, "check", None))
     return parser
 

@@ -33,6 +33,42 @@ def add_scene_arguments(p, *, output: bool = True):
                    help="EXR compression: zip (default), piz, zips, rle, none; dwaa/dwab are lossy")
 
 
+#: help of the options several subcommands share, for a subcommand that adds one without text
+#: (filled in by :func:`localshade.cli.build_parser`); ``%(default)s`` is argparse's
+SHARED_HELP = {
+    "--spp": "samples per pixel, 1 … 2^20 (default: the scene's sampler)",
+    "--seed": "sampler seed, 0 … 2^31-1 (default %(default)s)",
+    "--resolution": "film size WIDTHxHEIGHT (default: the scene's)",
+    "--param": "XML $NAME substitution passed to mi.load_file (repeatable; default: none)",
+    "--unsupported": "BSDFs with no Phong equivalent: refuse (error) or render black and mask them out "
+                     "of metrics (mask) (default: %(default)s)",
+    "--shading": "shading of the local model's rungs (default: %(default)s)",
+    "--tessellate": "replace analytic spheres by N-segment meshes, 0 or 3 … 4096 (default %(default)s: off)",
+    "--no-progress": "no progress bar (default: a bar on a terminal)",
+    "--json": "also write the result as JSON to this file (default: none)",
+}
+
+
+def fill_help(parser) -> None:
+    """Give every option of ``parser`` a help text that states its default: the shared text
+    where the subcommand gave none, else ``(default: …)`` appended where its text has none."""
+    import argparse
+    for action in parser._actions:
+        if not action.option_strings or action.help == argparse.SUPPRESS or action.dest == "help":
+            continue
+        if isinstance(action, (argparse._VersionAction,)):
+            continue
+        opt = next((o for o in action.option_strings if o.startswith("--")), action.option_strings[0])
+        if not action.help:
+            action.help = SHARED_HELP.get(opt)
+        if not action.help:
+            action.help = "(default: %(default)s)" if not isinstance(action, argparse._StoreTrueAction) \
+                else "(default: off)"
+        elif "default" not in action.help and not (action.default is None or action.default is False
+                                                    or action.default == [] or action.default is argparse.SUPPRESS):
+            action.help += " (default: %(default)s)"
+
+
 def scene_params(items) -> dict:
     out = {}
     for it in items:
