@@ -61,10 +61,10 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
     """Let options of several values (``--fail M=L …``, ``--layers L …``) stand before positionals.
 
     argparse hands such an option every following word, so ``compare --fail relmse=0.01 ref.exr
-    t.exr`` lost its positionals.  The option's values end at the first word that is not one (for
-    ``NAME=VALUE`` options a word without ``=``, for the others a file name: a known suffix or a
-    ``/``), and the option with its values moves to the end of the line, where it can take
-    nothing else.
+    t.exr`` lost its positionals.  The option's values end at the first file name (a known suffix
+    or a ``/``) and, for ``NAME=VALUE`` options, at a later word without ``=`` (the first is
+    kept, for the option's own check to name it); the option with its values moves to the end of
+    the line, where it can take nothing else.
     """
     greedy = {}
     for action in parser._actions:
@@ -86,7 +86,7 @@ def _split_greedy(parser: argparse.ArgumentParser, argv: list[str]) -> list[str]
             j = i + 1
             while j < len(argv) and not argv[j].startswith("-"):
                 w = argv[j]
-                if (kv and "=" not in w) or (not kv and ("/" in w or w.lower().endswith(_FILE_SUFFIXES))):
+                if "/" in w or w.lower().endswith(_FILE_SUFFIXES) or (kv and "=" not in w and j > i + 1):
                     break
                 j += 1
             tail += argv[i:j]

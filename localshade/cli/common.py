@@ -110,10 +110,10 @@ def check_output(output, *inputs, what: str | None = None, suffix: str | None = 
         if i is None:
             continue
         try:
-            same = os.path.samefile(out, i) or os.path.realpath(i) == os.path.realpath(out)
-        except OSError:
+            same = os.path.samefile(out, i)          # hard links and symlinks too
+        except OSError:                              # one of them does not exist (yet)
             same = False
-        if same:
+        if same or os.path.realpath(i) == os.path.realpath(out):
             raise InputError(out, "output path is the same file as an input; choose another name")
     check_target(out, what=what, suffix=suffix)
     return out
