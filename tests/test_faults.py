@@ -467,3 +467,33 @@ def test_concurrent_writers_on_one_output(work):
     assert all(code == 0 for code, _ in results), results
     assert exr_ok(work / "same.exr")
     assert sorted(p.name for p in work.iterdir()) == ["s.xml", "same.exr", "slow.xml"]
+
+
+# ---- the checks themselves (for the folder outputs other commands take) -------------------------
+
+def test_check_target_and_check_folder_target(tmp_path):
+    from localshade.errors import InputError
+    from localshade.io.atomic import check_folder_target, check_target
+    (tmp_path / "file").write_text("x")
+    os.mkfifo(tmp_path / "fifo")
+    (tmp_path / "link").symlink_to("real/t.exr")
+    (tmp_path / "real").mkdir()
+    assert check_target(tmp_path / "link", suffix=".exr") == tmp_path / "real" / "t.exr"
+    assert check_folder_target(tmp_path / "new", what="--report") == tmp_path / "new"
+    bad = {
+        (check_target, tmp_path / "fifo"): "is a FIFO",
+        (check_target, tmp_path / "real"): "names a folder",
+        (check_target, Path("/proc/x.json")): "pseudo file system",
+        (check_target, tmp_path / "file" / "x.json"): "is a file",
+        (check_folder_target, tmp_path / "file"): "--report names a file, not a folder",
+        (check_folder_target, tmp_path / "fifo"): "--report names a FIFO",
+        (check_folder_target, Path("/proc/rep")): "pseudo file system",
+        (check_folder_target, Path("/sys/rep")): "pseudo file system",
+        (check_folder_target, tmp_path / "no" / "rep"): "does not exist",
+    }
+    for (fn, path), text in bad.items():
+        with pytest.raises(InputError) as e:
+            fn(path, what="--report") if fn is check_folder_target else fn(path)
+        print(e.value)
+        assert text in str(e.value)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "file", "link", "real"]   # probes removed

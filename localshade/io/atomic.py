@@ -153,6 +153,33 @@ def check_target(path: str | os.PathLike, *, what: str | None = None, suffix: st
     return target
 
 
+def check_folder_target(path: str | os.PathLike, *, what: str | None = None) -> Path:
+    """Check before any work that ``path`` can become an output *folder* (``--report``,
+    ``--images``, ``study --out``): absent or a folder, its parent a writable folder (probed),
+    not under ``/proc`` or ``/sys``, a name the file system takes.  Raises :class:`InputError`."""
+    path = Path(path)
+    label = f"{what} " if what else ""
+    try:
+        st = os.stat(path)
+    except FileNotFoundError:
+        st = None
+    except NotADirectoryError:
+        raise InputError(path, f"cannot write: a part of '{path.parent}' is a file, not a folder") from None
+    except OSError as exc:
+        raise InputError(_short(path), f"cannot write: {exc.strerror or exc}") from None
+    if st is not None and not stat.S_ISDIR(st.st_mode):
+        raise InputError(path, f"{label}names {_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else 'a file'}, "
+                               "not a folder")
+    # the folder is staged beside itself and renamed: its parent must take a new entry
+    if len(os.fsencode(path.name)) > _name_max(path.parent if str(path.parent) else Path(".")):
+        raise InputError(_short(path), "cannot write: the folder name is longer than this file system allows")
+    try:
+        check_target(path.parent / f"{_TMP_PREFIX}probe", what=what)
+    except InputError as exc:
+        raise InputError(_short(path), exc.problem) from None
+    return path
+
+
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterator[Path]:
     """Yield a temporary path to write to; on success it is renamed onto ``path``.
