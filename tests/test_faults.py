@@ -476,9 +476,9 @@ def test_check_target_and_check_folder_target(tmp_path):
     from localshade.io.atomic import check_folder_target, check_target
     (tmp_path / "file").write_text("x")
     os.mkfifo(tmp_path / "fifo")
-    (tmp_path / "link").symlink_to("real/t.exr")
+    (tmp_path / "link.exr").symlink_to("real/t.exr")
     (tmp_path / "real").mkdir()
-    assert check_target(tmp_path / "link", suffix=".exr") == tmp_path / "real" / "t.exr"
+    assert check_target(tmp_path / "link.exr", suffix=".exr") == tmp_path / "real" / "t.exr"
     assert check_folder_target(tmp_path / "new", what="--report") == tmp_path / "new"
     bad = {
         (check_target, tmp_path / "fifo"): "is a FIFO",
@@ -496,4 +496,4 @@ def test_check_target_and_check_folder_target(tmp_path):
             fn(path, what="--report") if fn is check_folder_target else fn(path)
         print(e.value)
         assert text in str(e.value)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "file", "link", "real"]   # probes removed
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "file", "link.exr", "real"]   # probes removed
