@@ -39,8 +39,10 @@ class LoadedScene:
     tessellated: int = 0
 
 
-def parse_resolution(text) -> tuple[int, int] | None:
-    """``"640x480"`` or ``[640, 480]`` → (640, 480); None passes through."""
+def parse_resolution(text, where: str = "--resolution") -> tuple[int, int] | None:
+    """``"640x480"`` or ``[640, 480]`` → (640, 480); None passes through.
+
+    ``where`` names the source in messages (a suite passes ``"ci.toml: case 'x': resolution"``)."""
     if text is None:
         return None
     if isinstance(text, (list, tuple)):
@@ -48,20 +50,21 @@ def parse_resolution(text) -> tuple[int, int] | None:
     else:
         m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", str(text))
         if not m:
-            raise InputError("--resolution", f"expected WIDTHxHEIGHT (e.g. 640x480), got '{text}'")
+            raise InputError(where, f"expected WIDTHxHEIGHT (e.g. 640x480), got '{text}'")
         parts = [m.group(1), m.group(2)]
     try:
         w, h = int(parts[0]), int(parts[1])
     except (ValueError, IndexError, TypeError):
-        raise InputError("--resolution", f"expected two integers, got {text!r}") from None
+        raise InputError(where, f"expected two integers, got {text!r}") from None
     if w < 1 or h < 1 or len(parts) != 2:
-        raise InputError("--resolution", f"width and height must be >= 1, got {w}x{h}")
+        raise InputError(where, f"width and height must be >= 1, got {w}x{h}")
     if w > 65536 or h > 65536:
-        raise InputError("--resolution", f"{w}x{h} is larger than 65536 pixels on a side")
+        raise InputError(where, f"{w}x{h} is larger than 65536 pixels on a side")
     return w, h
 
 
-def check_budget(resolution, spp, *, where="--spp", channels: int = 64) -> None:
+def check_budget(resolution, spp, *, where="--spp", channels: int = 64,
+                 resolution_where: str = "--resolution") -> None:
     """Refuse up front a render that would not fit, with the estimate.
 
     Renders run in passes of at most :data:`SAMPLES_PER_PASS` samples (whole images), so the
@@ -73,13 +76,13 @@ def check_budget(resolution, spp, *, where="--spp", channels: int = 64) -> None:
     if spp < 1:
         raise InputError(where, f"spp must be >= 1, got {spp}")
     if w * h > MAX_SAMPLES:
-        raise InputError("--resolution", f"{w}x{h} is {w * h:,} pixels, more than one render pass can hold "
+        raise InputError(resolution_where, f"{w}x{h} is {w * h:,} pixels, more than one render pass can hold "
                                          f"({MAX_SAMPLES:,}); lower the resolution")
     in_flight = min(w * h * spp, max(w * h, SAMPLES_PER_PASS))
     need = in_flight * BYTES_PER_SAMPLE_ESTIMATE + w * h * channels * 16
     avail = _available_memory()
     if avail and need > avail:
-        raise InputError(where if w * h * channels * 16 < avail else "--resolution",
+        raise InputError(where if w * h * channels * 16 < avail else resolution_where,
                          f"{w}x{h} at {spp} spp needs about {need / 2**30:.1f} GiB, more than the "
                          f"{avail / 2**30:.1f} GiB available; lower the resolution or spp")
 
@@ -115,13 +118,14 @@ def _mitsuba_message(exc: Exception) -> str:
 
 
 def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict | None = None,
-               check_memory: bool = True, tessellate: int = 0) -> LoadedScene:
+               check_memory: bool = True, tessellate: int = 0, where: str | None = None) -> LoadedScene:
     """Load ``scene`` (a path or a Mitsuba scene dict) and build the shared sensor.
 
     ``params`` are XML ``$name`` substitutions passed to ``mi.load_file``; ``tessellate`` > 0
     replaces analytic spheres by UV-sphere meshes (:mod:`localshade.scene.tessellation`).
     Raises :class:`InputError` naming the file for a missing or malformed scene, a scene
-    without a sensor, or a scene without emitters.
+    without a sensor, emitters or shapes.  ``where`` (e.g. ``"ci.toml: case 'x'"``) names the
+    source of ``spp`` and ``resolution`` in their messages instead of ``--spp``/``--resolution``.
     """
     from localshade import runtime
     mi = runtime.init()
@@ -152,11 +156,12 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     res = resolution or tuple(int(x) for x in base.film().crop_size())
     n = int(spp) if spp is not None else int(base.sampler().sample_count())
     if n < 1:
-        raise InputError(label if spp is None else "--spp", f"spp must be >= 1, got {n}")
+        raise InputError(label if spp is None else (f"{where}: spp" if where else "--spp"), f"spp must be >= 1, got {n}")
     from localshade.limits import check_spp
-    check_spp(n, f"{label}: sampler sample_count" if spp is None else "--spp")
+    spp_where = f"{where}: spp" if where else "--spp"
+    check_spp(n, f"{label}: sampler sample_count" if spp is None else spp_where)
     if check_memory:
-        check_budget(res, n)
+        check_budget(res, n, where=spp_where, resolution_where=f"{where}: resolution" if where else "--resolution")
     sensor = _rebuild_sensor(mi, base, res, n, label)
     # a stratified sampler rounds the count up to a square: record what it really takes
     n = int(sensor.sampler().sample_count())
