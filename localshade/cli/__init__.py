@@ -121,15 +121,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run one command; return its exit status (the table above)."""
+    """Run one command; return its exit status (the table above).  Warnings print as one line."""
+    import warnings
+    shown = warnings.showwarning
+    warnings.showwarning = _one_line_warning
+    try:
+        return _main(argv)
+    finally:
+        warnings.showwarning = shown
+
+
+def _main(argv):
     from localshade.errors import InputError, RuntimeSetupError
     from localshade.runtime import defer_interrupts
     try:
         # Start-up (imports, libLLVM, the Mitsuba variant, plugin registration) is not safe to
         # interrupt: a KeyboardInterrupt inside an import or a C call leaves half-made modules
         # (NameError later) or a SystemError.  Ctrl-C is held until it is done, then honoured.
-        import warnings
-        warnings.showwarning = _one_line_warning
         with defer_interrupts():
             parser = build_parser()
             args = parser.parse_args(argv)
