@@ -497,3 +497,17 @@ def test_check_target_and_check_folder_target(tmp_path):
         print(e.value)
         assert text in str(e.value)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo", "file", "link.exr", "real"]   # probes removed
+
+
+def test_ctrl_c_inside_a_python_plugin_is_an_interrupt_not_bad_input(tmp_path, mi):
+    """A KeyboardInterrupt in a Python plugin's constructor crosses Mitsuba's C++ as another
+    exception; it was reported as "cannot load scene" (bad input) and a check carried on."""
+    from localshade.scene.loading import load_scene
+
+    def interrupted(props):
+        raise KeyboardInterrupt
+
+    mi.register_bsdf("localshade_test_interrupt", interrupted)
+    p = scene(tmp_path / "k.xml", shape='<shape type="sphere"><bsdf type="localshade_test_interrupt"/></shape>')
+    with pytest.raises(KeyboardInterrupt):
+        load_scene(p)

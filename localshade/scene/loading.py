@@ -117,6 +117,16 @@ def _mitsuba_message(exc: Exception) -> str:
     return text[:400]
 
 
+def _reraise_interrupt(exc: Exception) -> None:
+    """A KeyboardInterrupt that crossed Mitsuba's C++ (a Python plugin's constructor) arrives as
+    another exception naming it: raise it as the interrupt it was."""
+    e, seen = exc, 0
+    while e is not None and seen < 8:
+        if isinstance(e, KeyboardInterrupt) or "KeyboardInterrupt" in str(e):
+            raise KeyboardInterrupt from None
+        e, seen = e.__cause__ or e.__context__, seen + 1
+
+
 def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict | None = None,
                check_memory: bool = True, tessellate: int = 0, where: str | None = None) -> LoadedScene:
     """Load ``scene`` (a path or a Mitsuba scene dict) and build the shared sensor.
@@ -133,8 +143,10 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if isinstance(scene, dict):
         label = "<dict>"
         try:
-            s = mi.load_dict(scene, optimize=False)
+            with runtime.defer_interrupts():     # Ctrl-C inside a Python plugin is not bad input
+                s = mi.load_dict(scene, optimize=False)
         except Exception as exc:
+            _reraise_interrupt(exc)
             raise InputError(label, f"cannot load scene: {_mitsuba_message(exc)}") from None
         sha = hashlib.sha256(repr(sorted(scene.items(), key=lambda kv: kv[0])).encode()).hexdigest()
     else:
@@ -142,8 +154,10 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
         label = str(path)
         _check_scene_file(path)
         try:
-            s = mi.load_file(str(path), optimize=False, **(params or {}))
+            with runtime.defer_interrupts():
+                s = mi.load_file(str(path), optimize=False, **(params or {}))
         except Exception as exc:
+            _reraise_interrupt(exc)
             raise InputError(path, f"cannot load scene: {_mitsuba_message(exc)}") from None
         sha = file_sha256(path)
     if not s.sensors():
