@@ -206,6 +206,15 @@ BAD = {
     "non-UTF-8 output folder": (_non_utf8_folder, r"folder's name is not valid UTF-8"),
     "output is the scene": (lambda d: ["render", "s.xml", "-o", "s.xml"], r"s\.xml: output path is the same file as an input"),
     "ladder json under /proc": (lambda d: ["ladder", "slow.xml", "--json", "/proc/l.json"], r"pseudo file system"),
+    # outputs of the other commands, refused before anything is read or rendered
+    "check --report under /proc": (lambda d: ["check", "suite.toml", "--report", "/proc/rep"], r"/proc/rep: cannot write: .*pseudo"),
+    "study --out under /sys": (lambda d: ["study", "study.toml", "--out", "/sys/st"], r"/sys/st: cannot write: .*pseudo"),
+    "report --out is a file": (lambda d: ["report", "a.exr", "b.exr", "--out", "s.xml"], r"s\.xml: --out names a file, not a folder"),
+    "check --json is a FIFO": (lambda d: [os.mkfifo(d / "j.json"), "check", "suite.toml", "--json", "j.json"][1:],
+                               r"j\.json: --json is a FIFO"),
+    "compare --png not .png": (lambda d: ["compare", "a.exr", "b.exr", "--png", "e.jpg"], r"e\.jpg: --png must end in \.png"),
+    "compare --error-map not .exr": (lambda d: ["compare", "a.exr", "b.exr", "--error-map", "e.png"],
+                                     r"e\.png: --error-map must end in \.exr"),
     # numeric options and the compression
     "compression foo": (lambda d: ["render", "slow.xml", "-o", "o.exr", "--compression", "foo"],
                         r"--compression: unknown EXR compression 'foo'"),
@@ -255,12 +264,15 @@ def bad_runs(tmp_path_factory):
     """Run every row of :data:`BAD` (four processes at a time), each in its own folder."""
     from concurrent.futures import ThreadPoolExecutor
 
-    def one(row):
+    def prepare(row):                     # sequential: pytest's temporary folders are not thread-safe
         d = tmp_path_factory.mktemp("bad")
         scene(d / "s.xml")
         scene(d / "slow.xml", spp=65536, w=512, h=512)
         args = BAD[row][0](d)
-        before = state(d)
+        return row, d, args, state(d)
+
+    def one(job):
+        row, d, args, before = job
         t0 = time.monotonic()
         try:
             code, out, err = cli(args, d, timeout=90)
@@ -268,8 +280,9 @@ def bad_runs(tmp_path_factory):
             code, out, err = None, "", "timed out: the check came after the render"
         return row, (code, out, err, before, state(d), time.monotonic() - t0)
 
+    jobs = [prepare(row) for row in sorted(BAD)]
     with ThreadPoolExecutor(4) as pool:
-        return dict(pool.map(one, sorted(BAD)))
+        return dict(pool.map(one, jobs))
 
 
 @pytest.mark.parametrize("row", sorted(BAD))

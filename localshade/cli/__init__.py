@@ -149,6 +149,7 @@ def _main(argv):
                 runtime.resolve_variant(args.variant)
                 import os
                 os.environ["LOCALSHADE_VARIANT"] = args.variant
+            _precheck_outputs(args)
             if args._check is not None:  # options and outputs, before Mitsuba starts (fast refusals)
                 args._check(args)
             if args._renders:  # commands that load scenes: libLLVM, variant, localshade's plugins
@@ -174,6 +175,23 @@ def _main(argv):
         bad = ascii(exc.object[exc.start:exc.end])
         print(f"localshade: a file name contains bytes that are not UTF-8 ({bad}); rename it", file=sys.stderr)
         return 2
+
+
+#: output options of every subcommand: dest -> (option, folder?, required suffix)
+OUTPUTS = {"output": ("-o", False, None), "json": ("--json", False, None), "junit": ("--junit", False, None),
+           "png": ("--png", False, ".png"), "error_map": ("--error-map", False, ".exr"),
+           "report": ("--report", True, None), "images": ("--images", True, None), "out": ("--out", True, None)}
+
+
+def _precheck_outputs(args) -> None:
+    """Refuse, before anything renders, an output no command could write (under /proc or /sys,
+    under a file, a FIFO/device/folder in place of a file, a file in place of a folder, a name
+    too long).  Each command checks the rest (e.g. a missing folder) itself."""
+    from localshade.io.atomic import refuse_unusable
+    for dest, (opt, folder, suffix) in OUTPUTS.items():
+        value = getattr(args, dest, None)
+        if isinstance(value, str) and value:
+            refuse_unusable(value, folder=folder, what=opt, suffix=suffix)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):

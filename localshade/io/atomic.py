@@ -153,6 +153,57 @@ def check_target(path: str | os.PathLike, *, what: str | None = None, suffix: st
     return target
 
 
+def refuse_unusable(path: str | os.PathLike, *, folder: bool = False, what: str | None = None,
+                    suffix: str | None = None) -> None:
+    """The checks that hold for any output, before any work, whatever the command does later
+    (it may create missing folders): not under ``/proc`` or ``/sys``, no part of the path a file,
+    a name the file system takes, an existing target of the right kind (a regular file, or a
+    folder when ``folder``), ``suffix`` if given.  Raises :class:`InputError`."""
+    path = Path(path)
+    label = f"{what} " if what else ""
+    if suffix is not None and not folder and path.suffix.lower() != suffix:
+        stem = path.stem if path.suffix else path.name
+        raise InputError(path, f"{label}must end in {suffix}; use {stem}{suffix}")
+    limit = _name_max(_existing_ancestor(path.parent))
+    if path.name and len(os.fsencode(path.name)) > limit:
+        raise InputError(_short(path), f"cannot write: the {'folder' if folder else 'file'} name is "
+                                       f"{len(os.fsencode(path.name))} bytes, more than this file system's "
+                                       f"limit of {limit}")
+    real = os.path.realpath(path)
+    if any(real == p or real.startswith(p + "/") for p in PSEUDO_FS):
+        raise InputError(path, "cannot write: it is under a kernel pseudo file system (/proc, /sys), "
+                               "not a place for files")
+    for up in path.parents:
+        try:
+            if up.exists() and not up.is_dir():
+                raise InputError(path, f"cannot write: '{up}' is a file, not a folder")
+        except OSError:
+            break
+    try:
+        st = os.stat(path)
+    except OSError:
+        return
+    if folder and not stat.S_ISDIR(st.st_mode):
+        kind = "a file" if stat.S_ISREG(st.st_mode) else _kind(st.st_mode)
+        raise InputError(path, f"{label}names {kind}, not a folder")
+    if not folder and not stat.S_ISREG(st.st_mode):
+        extra = f" (the symbolic link points at {real})" if path.is_symlink() else ""
+        if stat.S_ISDIR(st.st_mode):
+            raise InputError(path, f"{label}names a folder{extra}, not a file")
+        raise InputError(path, f"{label}is {_kind(st.st_mode)}{extra}; refusing to replace it, "
+                               "choose a regular file name")
+
+
+def _existing_ancestor(folder: Path) -> Path:
+    for f in (folder, *folder.absolute().parents):
+        try:
+            if f.is_dir():
+                return f
+        except OSError:
+            continue
+    return Path("/")
+
+
 def check_folder_target(path: str | os.PathLike, *, what: str | None = None) -> Path:
     """Check before any work that ``path`` can become an output *folder* (``--report``,
     ``--images``, ``study --out``): absent or a folder, its parent a writable folder (probed),
