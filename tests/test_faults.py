@@ -241,6 +241,8 @@ BAD = {
     "empty scene in ladder": (lambda d: ["ladder", scene(d / "e.xml", shape="")], r"e\.xml: the scene has no shapes"),
     "bump map in the reference": (lambda d: ["reference", scene(d / "b.xml", shape=BUMP), "-o", "o.exr"],
                                   r"b\.xml: Mitsuba cannot render bsdf 'bumpy' \(BumpMap\) of shape 'ball'"),
+    "bump map in the ladder": (lambda d: ["ladder", scene(d / "b.xml", shape=BUMP), "--spp", "1"],
+                               r"b\.xml: Mitsuba cannot render bsdf 'bumpy' \(BumpMap\)"),
     "missing texture": (lambda d: ["render", scene(d / "t.xml", shape=BALL.replace(
         '<bsdf type="diffuse" id="mat"/>', '<bsdf type="diffuse"><texture type="bitmap" name="reflectance">'
         '<string name="filename" value="nope.png"/></texture></bsdf>')), "-o", "o.exr"], r"t\.xml: cannot load scene: .*nope\.png"),
