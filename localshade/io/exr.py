@@ -7,9 +7,17 @@ provenance as string attributes prefixed ``localshade:``.  Arrays are made C-con
 before they are handed to OpenEXR (a transposed view would be written wrong without an error).
 
 Channel order in the file is alphabetical (an EXR rule); :func:`read_exr` restores beauty first.
+
+Writing compresses chunks on OpenEXR's own thread pool (:func:`exr_threads`: one thread per CPU,
+``LOCALSHADE_EXR_THREADS`` overrides, 0 writes on the calling thread only); the bytes written are
+the same whatever the thread count (chunks are compressed independently and stored in line order).
+
+Reading refuses, in one line, what it cannot take as a radiance image: multipart, deep and
+mipmapped/ripmapped files, UINT channels, folders and other non-regular files.
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from pathlib import Path
@@ -64,6 +72,24 @@ def header_attribute(key: str, value):
     return f"localshade:{key}", _attr_value(value)
 
 
+_threads_set = False
+
+
+def exr_threads() -> int:
+    """Set (once) and return the size of OpenEXR's global thread pool used for writing."""
+    global _threads_set
+    import OpenEXR
+    if not _threads_set:
+        env = os.environ.get("LOCALSHADE_EXR_THREADS")
+        try:
+            n = int(env) if env is not None else (os.cpu_count() or 1)
+        except ValueError:
+            raise InputError("LOCALSHADE_EXR_THREADS", f"must be an integer >= 0, got {env!r}") from None
+        OpenEXR.set_global_thread_count(max(0, min(n, 64)))
+        _threads_set = True
+    return int(OpenEXR.global_thread_count())
+
+
 def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip",
               half: bool = False) -> None:
     """Write ``frame`` to ``path`` atomically (temporary file, then rename).
@@ -85,6 +111,7 @@ def write_exr(path: str | os.PathLike, frame: Frame, *, compression: str = "zip"
         header[key] = value
     dtype = np.float16 if half else np.float32
     channels = {k: np.ascontiguousarray(v, dtype=dtype) for k, v in frame.channels.items()}
+    exr_threads()
     with atomic.atomic_path(path) as tmp:
         with OpenEXR.File(header, channels) as f:
             f.write(str(tmp))
@@ -105,11 +132,24 @@ def _check_plausible(path: Path) -> None:
     """
     import OpenEXR
     try:
-        with OpenEXR.File(str(path), header_only=True) as f:
+        with _opened(path) as src, OpenEXR.File(src, header_only=True) as f:
+            parts = [p.name() or f"#{i}" for i, p in enumerate(f.parts)]
             header = dict(f.header())
     except Exception as exc:
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise InputError(path, f"not a readable EXR file ({msg})") from None
+    if len(parts) > 1:
+        names = ", ".join(repr(p) for p in parts[:6])
+        raise InputError(path, f"a multipart EXR ({len(parts)} parts: {names}); localshade reads single-part "
+                               "files: extract one (e.g. oiiotool IN.exr --subimage NAME -o OUT.exr)")
+    kind = header.get("type")
+    if kind is not None and getattr(kind, "name", str(kind)) in ("deepscanline", "deeptile"):
+        raise InputError(path, "a deep EXR (several samples per pixel); localshade reads flat images only")
+    tiles = header.get("tiles")
+    mode = getattr(getattr(tiles, "mode", None), "name", "ONE_LEVEL")
+    if tiles is not None and mode != "ONE_LEVEL":
+        raise InputError(path, f"a tiled EXR with {mode.lower().replace('_', ' ')} (mipmapped); localshade "
+                               "reads single-level images: write level 0 only (e.g. oiiotool IN.exr -o OUT.exr)")
     lo, hi = header.get("dataWindow", ((0, 0), (0, 0)))
     w, h = int(hi[0]) - int(lo[0]) + 1, int(hi[1]) - int(lo[1]) + 1
     if w < 1 or h < 1 or w * h > MAX_PIXELS:
@@ -121,6 +161,20 @@ def _check_plausible(path: Path) -> None:
                                f"{path.stat().st_size} bytes")
 
 
+@contextlib.contextmanager
+def _opened(path: Path):
+    """The file name for OpenEXR, or an open binary stream where the name is not UTF-8 (the
+    bindings take only UTF-8 names)."""
+    try:
+        name = str(path)
+        name.encode("utf-8")
+    except UnicodeEncodeError:
+        with open(path, "rb") as f:
+            yield f
+        return
+    yield name
+
+
 def read_exr(path: str | os.PathLike) -> Frame:
     """Read an EXR into a :class:`Frame` (float32 channels, beauty R,G,B,A first).
 
@@ -129,11 +183,15 @@ def read_exr(path: str | os.PathLike) -> Frame:
     import OpenEXR
 
     path = Path(path)
-    if not path.is_file():
+    if path.is_dir():
+        raise InputError(path, "is a folder, not an EXR file")
+    if not path.exists():
         raise InputError(path, "no such EXR file")
+    if not path.is_file():
+        raise InputError(path, "is not a regular file (a FIFO or device?), not an EXR file")
     _check_plausible(path)
     try:
-        with OpenEXR.File(str(path), separate_channels=True) as f:
+        with _opened(path) as src, OpenEXR.File(src, separate_channels=True) as f:
             header = dict(f.header())
             raw = {name: np.array(ch.pixels) for name, ch in f.channels().items()}
     except Exception as exc:  # OpenEXR raises plain Exceptions for corrupt data
@@ -145,10 +203,11 @@ def read_exr(path: str | os.PathLike) -> Frame:
     chans = {}
     for name in order:
         a = raw[name]
+        if a.dtype.kind in "ui":
+            raise InputError(path, f"channel {name} holds UINT data (IDs or counts, not radiance); localshade "
+                                   "compares HALF or FLOAT channels only")
         if a.ndim != 2:
             raise InputError(path, f"channel {name} is not a flat image (shape {a.shape})")
-        if not np.issubdtype(a.dtype, np.floating):
-            a = a.astype(np.float32)
         chans[name] = np.ascontiguousarray(a, dtype=np.float32)
     attrs = {}
     for k, v in header.items():

@@ -68,7 +68,9 @@ log = logging.getLogger("localshade.reference.cache")
 ENV_VAR = "LOCALSHADE_CACHE"
 #: Bumped when the key recipe or the entry layout changes (old entries then simply miss).
 #: 2: the reference service's recipe (requested spp/resolution, tessellation; ``docs/design.md`` §7).
-FORMAT = 2
+#: 3: the repeatable pass schedule (``localshade.local.render.pass_schedule``) splits some sample
+#:    counts differently, so older references are no longer registered with new local renders.
+FORMAT = 3
 EXR_NAME = "reference.exr"
 META_NAME = "meta.json"
 _KEY = re.compile(r"[0-9a-f]{16,128}")

@@ -40,8 +40,10 @@ class LoadedScene:
     tessellated: int = 0
 
 
-def parse_resolution(text) -> tuple[int, int] | None:
-    """``"640x480"`` or ``[640, 480]`` → (640, 480); None passes through."""
+def parse_resolution(text, where: str = "--resolution") -> tuple[int, int] | None:
+    """``"640x480"`` or ``[640, 480]`` → (640, 480); None passes through.
+
+    ``where`` names the source in messages (a suite passes ``"ci.toml: case 'x': resolution"``)."""
     if text is None:
         return None
     if isinstance(text, (list, tuple)):
@@ -49,20 +51,21 @@ def parse_resolution(text) -> tuple[int, int] | None:
     else:
         m = re.fullmatch(r"\s*(\d+)\s*[xX×]\s*(\d+)\s*", str(text))
         if not m:
-            raise InputError("--resolution", f"expected WIDTHxHEIGHT (e.g. 640x480), got '{text}'")
+            raise InputError(where, f"expected WIDTHxHEIGHT (e.g. 640x480), got '{text}'")
         parts = [m.group(1), m.group(2)]
     try:
         w, h = int(parts[0]), int(parts[1])
     except (ValueError, IndexError, TypeError):
-        raise InputError("--resolution", f"expected two integers, got {text!r}") from None
+        raise InputError(where, f"expected two integers, got {text!r}") from None
     if w < 1 or h < 1 or len(parts) != 2:
-        raise InputError("--resolution", f"width and height must be >= 1, got {w}x{h}")
+        raise InputError(where, f"width and height must be >= 1, got {w}x{h}")
     if w > 65536 or h > 65536:
-        raise InputError("--resolution", f"{w}x{h} is larger than 65536 pixels on a side")
+        raise InputError(where, f"{w}x{h} is larger than 65536 pixels on a side")
     return w, h
 
 
-def check_budget(resolution, spp, *, where="--spp", channels: int = 64) -> None:
+def check_budget(resolution, spp, *, where="--spp", channels: int = 64,
+                 resolution_where: str = "--resolution") -> None:
     """Refuse up front a render that would not fit, with the estimate.
 
     Renders run in passes of at most :data:`SAMPLES_PER_PASS` samples (whole images), so the
@@ -74,13 +77,13 @@ def check_budget(resolution, spp, *, where="--spp", channels: int = 64) -> None:
     if spp < 1:
         raise InputError(where, f"spp must be >= 1, got {spp}")
     if w * h > MAX_SAMPLES:
-        raise InputError("--resolution", f"{w}x{h} is {w * h:,} pixels, more than one render pass can hold "
+        raise InputError(resolution_where, f"{w}x{h} is {w * h:,} pixels, more than one render pass can hold "
                                          f"({MAX_SAMPLES:,}); lower the resolution")
     in_flight = min(w * h * spp, max(w * h, SAMPLES_PER_PASS))
     need = in_flight * BYTES_PER_SAMPLE_ESTIMATE + w * h * channels * 16
     avail = _available_memory()
     if avail and need > avail:
-        raise InputError(where if w * h * channels * 16 < avail else "--resolution",
+        raise InputError(where if w * h * channels * 16 < avail else resolution_where,
                          f"{w}x{h} at {spp} spp needs about {need / 2**30:.1f} GiB, more than the "
                          f"{avail / 2**30:.1f} GiB available; lower the resolution or spp")
 
@@ -115,14 +118,25 @@ def _mitsuba_message(exc: Exception) -> str:
     return text[:400]
 
 
+def _reraise_interrupt(exc: Exception) -> None:
+    """A KeyboardInterrupt that crossed Mitsuba's C++ (a Python plugin's constructor) arrives as
+    another exception naming it: raise it as the interrupt it was."""
+    e, seen = exc, 0
+    while e is not None and seen < 8:
+        if isinstance(e, KeyboardInterrupt) or "KeyboardInterrupt" in str(e):
+            raise KeyboardInterrupt from None
+        e, seen = e.__cause__ or e.__context__, seen + 1
+
+
 def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict | None = None,
-               check_memory: bool = True, tessellate: int = 0) -> LoadedScene:
+               check_memory: bool = True, tessellate: int = 0, where: str | None = None) -> LoadedScene:
     """Load ``scene`` (a path or a Mitsuba scene dict) and build the shared sensor.
 
     ``params`` are XML ``$name`` substitutions passed to ``mi.load_file``; ``tessellate`` > 0
     replaces analytic spheres by UV-sphere meshes (:mod:`localshade.scene.tessellation`).
     Raises :class:`InputError` naming the file for a missing or malformed scene, a scene
-    without a sensor, or a scene without emitters.
+    without a sensor, emitters or shapes.  ``where`` (e.g. ``"ci.toml: case 'x'"``) names the
+    source of ``spp`` and ``resolution`` in their messages instead of ``--spp``/``--resolution``.
     """
     from localshade import runtime
     mi = runtime.init()
@@ -130,32 +144,40 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if isinstance(scene, dict):
         label = "<dict>"
         try:
-            s = mi.load_dict(scene, optimize=False)
+            with runtime.defer_interrupts():     # Ctrl-C inside a Python plugin is not bad input
+                s = mi.load_dict(scene, optimize=False)
         except Exception as exc:
+            _reraise_interrupt(exc)
             raise InputError(label, f"cannot load scene: {_mitsuba_message(exc)}") from None
         sha = hashlib.sha256(repr(sorted(scene.items(), key=lambda kv: kv[0])).encode()).hexdigest()
     else:
         path = Path(scene)
         label = str(path)
-        if not path.is_file():
-            raise InputError(path, "no such scene file")
+        _check_scene_file(path)
         try:
-            s = mi.load_file(str(path), optimize=False, **(params or {}))
+            with runtime.defer_interrupts():
+                s = mi.load_file(str(path), optimize=False, **(params or {}))
         except Exception as exc:
+            _reraise_interrupt(exc)
             raise InputError(path, f"cannot load scene: {_mitsuba_message(exc)}") from None
         sha = file_sha256(path)
     if not s.sensors():
         raise InputError(label, "the scene has no sensor (add a <sensor> to render it)")
     if not s.emitters():
         raise InputError(label, "the scene has no emitters: nothing lights it")
+    if not s.shapes():
+        raise InputError(label, "the scene has no shapes: nothing to render")
     check_scene_values(mi, s, label)
     base = s.sensors()[0]
     res = resolution or tuple(int(x) for x in base.film().crop_size())
     n = int(spp) if spp is not None else int(base.sampler().sample_count())
     if n < 1:
-        raise InputError(label if spp is None else "--spp", f"spp must be >= 1, got {n}")
+        raise InputError(label if spp is None else (f"{where}: spp" if where else "--spp"), f"spp must be >= 1, got {n}")
+    from localshade.limits import check_spp
+    spp_where = f"{where}: spp" if where else "--spp"
+    check_spp(n, f"{label}: sampler sample_count" if spp is None else spp_where)
     if check_memory:
-        check_budget(res, n)
+        check_budget(res, n, where=spp_where, resolution_where=f"{where}: resolution" if where else "--resolution")
     sensor = _rebuild_sensor(mi, base, res, n, label)
     # a stratified sampler rounds the count up to a square: record what it really takes
     n = int(sensor.sampler().sample_count())
@@ -163,6 +185,28 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     if tessellate:
         loaded = tessellated(loaded, tessellate)
     return loaded
+
+
+def _check_scene_file(path: Path) -> None:
+    """A scene file Mitsuba can open, else :class:`InputError` in one line."""
+    text = str(path)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise InputError(ascii(text)[1:-1], "the file name is not valid UTF-8, which Mitsuba cannot open; "
+                                            "rename the file") from None
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise InputError(path, "no such scene file") from None
+    except OSError as exc:
+        short = text if len(text) <= 120 else text[:60] + "…"
+        raise InputError(short, f"cannot open the scene: {exc.strerror or exc}") from None
+    import stat
+    if stat.S_ISDIR(st.st_mode):
+        raise InputError(path, "is a folder, not a scene file")
+    if not stat.S_ISREG(st.st_mode):
+        raise InputError(path, "is not a regular file (a FIFO or device?), not a scene file")
 
 
 _SENSORS = {"PerspectiveCamera": "perspective", "ThinLensCamera": "thinlens", "OrthographicCamera": "orthographic"}
