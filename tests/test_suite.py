@@ -268,7 +268,8 @@ def test_metric_names_agree_with_metrics_module():
     (CASE + 'integrator = "volpath"', ["key 'integrator'", "'direct', 'path'"]),
     (CASE + 'unsupported = "skip"', ["key 'unsupported'", "'error', 'mask'"]),
     (CASE + 'mask = ["background"]', ["key 'mask'", "'coverage', 'unsupported'"]),
-    (CASE + 'layers = ["difuse"]', ["key 'layers'", "did you mean 'diffuse'"]),
+    (CASE + 'layers = ["beuty"]', ["key 'layers'", "did you mean 'beauty'"]),
+    (CASE + 'layers = ["diffuse"]', ["key 'layers'", "'diffuse'"]),   # the reference has no such layer
     # limits
     (CASE + "fail = { mae = nan }", ["case 'a' (#1)", "key 'fail.mae'", "nan"]),
     (CASE + "warn = { psnr = -3 }", ["key 'warn.psnr'", ">= 0", "-3"]),

@@ -3,7 +3,7 @@
 A suite is a TOML file.  Each ``[[case]]`` renders one scene with the local model and compares it
 with a Mitsuba reference render; its ``[case.fail]`` limits decide the verdict (exit status 1 when
 any is exceeded) and its ``[case.warn]`` limits only report.  A ``[defaults]`` table holds values
-every case inherits.
+every case inherits.  The user's manual of the format is ``docs/suite-format.md``.
 
 Example
 -------
@@ -41,7 +41,7 @@ Example
     model = "textbook"
     shadows = true
     unsupported = "mask"        # pixels of BSDFs with no Phong equivalent leave the metrics
-    layers = ["beauty", "diffuse"]
+    layers = ["beauty", "light_key"]
     [case.fail]
     relmse = 0.2                # replaces the default relmse; psnr and pixels are inherited
     psnr = false                # `false` removes an inherited limit
@@ -77,10 +77,10 @@ key              type                meaning (default)
 ``integrator``   string              the reference's: ``"direct"`` | ``"path"`` (``"direct"``)
 ``unsupported``  string              BSDFs with no Phong equivalent: ``"error"`` | ``"mask"``
                                      (``"error"``); ``"mask"`` implies ``"unsupported"`` in mask
-``layers``       array of strings    layers compared, each against every limit:
-                                     ``beauty`` (the Frame's ``""`` layer), ``ambient``,
-                                     ``diffuse``, ``specular``, ``albedo``, ``N``, ``P``,
-                                     ``depth``, ``variance``, ``light_<id>`` (``["beauty"]``)
+``layers``       array of strings    layers compared, each against every limit: ``beauty``
+                                     (the Frame's ``""`` layer) and ``light_<id>`` (one light's
+                                     part; nothing else has a reference counterpart)
+                                     (``["beauty"]``)
 ``mask``         array of strings    pixels left out of every metric: ``"coverage"`` (A < 0.5:
                                      background), ``"unsupported"`` (``["coverage"]``, the
                                      default of ``compare``; ``[]`` measures every pixel)
@@ -150,7 +150,9 @@ MODELS, SHADINGS, SPECULARS = tuple(PRESETS), get_args(Shading), get_args(Specul
 UNSUPPORTED = ("error", "mask")
 MASKS = ("coverage", "unsupported")
 #: Layer names ``layers`` accepts, besides ``light_<id>``; ``beauty`` is the Frame's ``""`` layer.
-LAYERS = ("beauty", "ambient", "diffuse", "specular", "albedo", "N", "P", "depth", "variance")
+#: Nothing else: the reference has only its beauty, variance and per-light layers, so the local
+#: model's ambient/diffuse/specular split, albedo, N, P and Z have no counterpart to compare with.
+LAYERS = ("beauty",)
 PIXEL_KEYS = ("abs", "rel", "fraction")
 CASE_KEYS = ("name", "description", "scene", "params", "model", "shading", "specular", "shadows", "set", "spp",
              "seed", "resolution", "integrator", "unsupported", "layers", "mask", "fail", "warn", "ladder")
