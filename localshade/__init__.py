@@ -7,31 +7,22 @@ Data flows one way::
     scene file ─► reference render (Mitsuba direct) ─────► Frame ─► EXR
     two Frames ─► comparison ─► thresholds (check) ─► report
 
-Modules (one concept each):
+Subpackages, lower layers first (imports flow one way, ``tests/test_architecture.py``):
 
-==========================  =====================================================================
-``runtime``                 libLLVM discovery, Mitsuba variant selection (call ``init()`` first)
-``config``                  the typed local-model configuration and its presets
-``scene_description``       the local scene description (plain dataclasses of Dr.Jit arrays)
-``scene_import``            Mitsuba scene → local scene description
-``materials``               Mitsuba BSDF → local Phong parameters (the mapping table)
-``lights``                  point/spot/directional lights, attenuation, spot falloff, flaps
-``illumination``            ambient, Lambert, Phong and Blinn-Phong terms
-``shading``                 unlit / flat / Gouraud / Phong shading and interpolation
-``integrator``              the ``local_phong`` Mitsuba integrator plugin
-``phong_bsdf``              the energy-normalised ``phong`` Mitsuba BSDF plugin
-``render`` / ``reference``  render a scene locally / with Mitsuba ``direct`` into a Frame
-``frame`` / ``exr``         the Frame (beauty + layers) and its EXR input/output
-``metrics`` / ``compare``   image metrics and reference-vs-test comparisons
-``tessellation``            analytic spheres → UV-sphere meshes (for flat and Gouraud)
-``ladder``                  the exactness ladder (departures attributed term by term)
-``suite`` / ``cache``       CI suite files, the reference cache
-``check``                   apply suite thresholds; JUnit/JSON output
-``pytest_plugin``           suite cases as pytest items
-``study`` / ``study_plots`` parameter sweeps and their plots
-``report``                  static HTML reports
-``cli``                     the ``localshade`` command (one module per subcommand)
-==========================  =====================================================================
+==================  =============================================================================
+``runtime``         libLLVM discovery, the Mitsuba variant; ``limits``: spp/seed bounds
+``io``              the Frame, OpenEXR and Cryptomatte I/O, atomic writes, JSON, TOML schema
+``scene``           loading a scene with the registered sensor; sphere tessellation
+``local``           the local Phong renderer: model, scene import, departures, lights,
+                    illumination, shading, the ``local_phong`` integrator
+``reference``       the Mitsuba ``direct`` reference, the ``phong`` BSDF, the reference service/cache
+``plugins``         registers ``phong`` and ``local_phong`` (:func:`init`)
+``measure``         metrics, comparisons, the exactness ladder, error by object
+``ci`` / ``study``  suites, check, JUnit/JSON, the pytest plugin / parameter studies
+``fit``             the local model's parameters fitted by AD through the renderer
+``report``          static HTML reports
+``cli``             the ``localshade`` command
+==================  =============================================================================
 """
 from localshade._version import __version__
 
