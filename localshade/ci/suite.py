@@ -77,10 +77,8 @@ key              type                meaning (default)
 ``integrator``   string              the reference's: ``"direct"`` | ``"path"`` (``"direct"``)
 ``unsupported``  string              BSDFs with no Phong equivalent: ``"error"`` | ``"mask"``
                                      (``"error"``); ``"mask"`` implies ``"unsupported"`` in mask
-``layers``       array of strings    layers compared, each against every limit: ``beauty``
-                                     (the Frame's ``""`` layer) and ``light_<id>`` (one light's
-                                     part; nothing else has a reference counterpart)
-                                     (``["beauty"]``)
+``layers``       array of strings    compared, each against every limit: ``beauty`` and
+                                     ``light_<id>`` (nothing else has a reference counterpart)
 ``mask``         array of strings    pixels left out of every metric: ``"coverage"`` (A < 0.5:
                                      background), ``"unsupported"`` (``["coverage"]``, the
                                      default of ``compare``; ``[]`` measures every pixel)
@@ -149,9 +147,8 @@ HIGHER_IS_BETTER = frozenset(m for m in METRICS if higher_is_better(m))
 MODELS, SHADINGS, SPECULARS = tuple(PRESETS), get_args(Shading), get_args(Specular)   # declared in local.config
 UNSUPPORTED = ("error", "mask")
 MASKS = ("coverage", "unsupported")
-#: Layer names ``layers`` accepts, besides ``light_<id>``; ``beauty`` is the Frame's ``""`` layer.
-#: Nothing else: the reference has only its beauty, variance and per-light layers, so the local
-#: model's ambient/diffuse/specular split, albedo, N, P and Z have no counterpart to compare with.
+#: Layers ``layers`` accepts besides ``light_<id>`` (``beauty`` is the Frame's ``""`` layer): the
+#: reference has no ambient/diffuse/specular split, albedo, N, P or Z to compare with.
 LAYERS = ("beauty",)
 PIXEL_KEYS = ("abs", "rel", "fraction")
 CASE_KEYS = ("name", "description", "scene", "params", "model", "shading", "specular", "shadows", "set", "spp",
