@@ -12,8 +12,10 @@ def add_arguments(p):
     p.add_argument("--max-depth", type=int, default=6, help="path length for --integrator path")
     p.add_argument("--tessellate", type=int, default=0, metavar="N",
                    help="replace analytic spheres by N-segment meshes (as render --set tessellate=N)")
-    p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
-                   help="auto: each delta emitter alone, summed (deterministic); joint: as Mitsuba would")
+    p.add_argument("--mode", choices=("auto", "one_pass", "per_light", "joint"), default="auto",
+                   help="one_pass: every delta emitter's direct contribution summed in one kernel (auto's "
+                        "choice for several delta emitters); per_light: each emitter rendered alone and "
+                        "summed (the audit path); joint: as Mitsuba would")
 
 
 def run(args) -> int:

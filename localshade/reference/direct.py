@@ -4,11 +4,14 @@ Rendered through the same sensor and pass schedule as the local model (:mod:`loc
 so equal ``spp`` and ``seed`` give images registered sample for sample.
 
 Mitsuba's ``direct`` picks one emitter per sample, which adds noise the local model does not
-have.  When every emitter is a delta light (point, spot, directional), ``mode="auto"`` renders
-each emitter alone — every other emitter's ``sampling_weight`` set to :data:`TINY_WEIGHT`
-(exactly 0 is refused by Mitsuba: "no probability mass") — and sums them; for given sample
-positions that is deterministic, and each light's part is written as a ``light_<id>`` layer.
-``mode="joint"`` renders all emitters together as Mitsuba would.
+have.  When every emitter is a delta light (point, spot, directional), ``mode="auto"`` uses
+``one_pass`` (:mod:`localshade.reference.delta_lights`): every emitter's ``direct`` contribution
+summed in one kernel from Mitsuba's own parts, equal to the per-emitter sum (relMSE ≤ 1e-6,
+``tests/test_one_pass_reference.py``) at a fraction of its cost.  ``mode="per_light"`` is the
+audit path: each emitter rendered alone — every other emitter's ``sampling_weight`` set to
+:data:`TINY_WEIGHT` (exactly 0 is refused by Mitsuba: "no probability mass") — and summed; for
+given sample positions that is deterministic.  Both write each light's part as a ``light_<id>``
+layer.  ``mode="joint"`` renders all emitters together as Mitsuba would.
 
 Layers: beauty ``R,G,B,A``; ``variance.R/G/B`` — the per-sample variance of the beauty,
 :math:`\\mathrm{E}[L^2] - \\mathrm{E}[L]^2` over the pixel's samples (divide by spp for the
@@ -33,7 +36,7 @@ from localshade.scene.loading import LoadedScene, load_scene
 
 TINY_WEIGHT = 1e-30
 INTEGRATORS = ("direct", "path")
-MODES = ("auto", "per_light", "joint")
+MODES = ("auto", "one_pass", "per_light", "joint")
 
 
 class MomentIntegrator(mi.SamplingIntegrator):
@@ -93,6 +96,18 @@ def _weight_key(scene_params, emitter, label) -> str:
                             "give every emitter (or its shape) a unique id, or use --mode joint")
 
 
+def _use_one_pass(mode: str, all_delta: bool, integrator: str, count: int, label: str) -> bool:
+    """``one_pass`` when asked for, and the ``auto`` choice for several delta emitters with ``direct``."""
+    if mode == "one_pass":
+        if integrator != "direct":
+            raise InputError("--mode", "one_pass is the direct integrator's per-emitter sum: use --integrator direct")
+        if not all_delta:
+            raise InputError(label, "--mode one_pass needs every emitter to be a delta light (point, spot, "
+                                    "directional); use --mode per_light or joint")
+        return True
+    return mode == "auto" and all_delta and integrator == "direct" and count > 1
+
+
 def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution=None,
                      integrator: str = "direct", mode: str = "auto", max_depth: int = 6,
                      progress: bool = False, loaded: LoadedScene | None = None,
@@ -104,9 +119,13 @@ def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution
         loaded = load_scene(scene, resolution=resolution, spp=spp, params=params, tessellate=tessellate)
     emitters = list(loaded.scene.emitters())
     all_delta = all(is_delta(e) for e in emitters)
-    per_light = (mode == "per_light" or (mode == "auto" and all_delta and integrator == "direct")) and len(emitters) > 1
+    one_pass = _use_one_pass(mode, all_delta, integrator, len(emitters), loaded.label)
+    per_light = mode == "per_light" and len(emitters) > 1
     integ = make_integrator(integrator, max_depth=max_depth)
-    if not per_light:
+    if one_pass:
+        from localshade.reference.delta_lights import render_one_pass
+        frame = render_one_pass(loaded, seed=seed, progress=progress)
+    elif not per_light:
         f, var = _render_moments(loaded, integ, seed, progress, "reference")
         frame = Frame({k: f.channels[k] for k in ("R", "G", "B", "A")})
         frame.set_layer("variance", var, ("R", "G", "B"))
@@ -138,6 +157,7 @@ def render_reference(scene, *, spp: int | None = None, seed: int = 0, resolution
             frame.set_layer(light_layer_name(src), rgb, ("R", "G", "B"))
     dr.sync_thread()
     frame.attributes.update(provenance(loaded, seed=seed, renderer=f"mitsuba:{integrator}",
-                                       settings={"integrator": integrator, "mode": "per_light" if per_light else "joint",
+                                       settings={"integrator": integrator,
+                                                 "mode": "one_pass" if one_pass else "per_light" if per_light else "joint",
                                                  "max_depth": max_depth if integrator == "path" else 2}))
     return frame
