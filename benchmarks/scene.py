@@ -123,3 +123,49 @@ def build_scene(*, triangles: int = 100_000, lights: int = 4, resolution=(1024, 
                               "intensity": {"type": "rgb", "value": [each, each * 0.95, each * 0.9]}}
     return BenchScene(scene=scene, triangles=int(faces.shape[0]), lights=lights, resolution=(w, h),
                       spp=int(spp), _tmp=tmp)
+
+
+def _matrix(t) -> str:
+    m = np.array(t.matrix, dtype=np.float64).reshape(4, 4)
+    return " ".join(repr(float(x)) for x in m.ravel())
+
+
+def write_xml(bench: BenchScene, folder: str, *, integrator: str | None = None, film: str = "") -> str:
+    """Write ``bench`` as a Mitsuba XML file in ``folder`` (the mesh copied beside it); return its path.
+
+    ``integrator`` is an XML fragment placed in the scene (e.g. Mitsuba's ``aov`` + ``direct``
+    for the ``mitsuba`` executable) and ``film`` one placed in the film (e.g.
+    ``<string name="component_format" value="float32"/>``).
+    """
+    import shutil
+    s = bench.scene
+    os.makedirs(folder, exist_ok=True)
+    ply = os.path.join(folder, "blob.ply")
+    shutil.copyfile(s["blob"]["filename"], ply)
+    sen = s["sensor"]
+    w, h = bench.resolution
+    kd = s["blob"]["bsdf"]["diffuse_reflectance"]["value"]
+    g = s["ground"]["bsdf"]["reflectance"]["value"]
+    out = ['<scene version="3.0.0">', integrator or "",
+           '  <sensor type="perspective">', f'    <float name="fov" value="{sen["fov"]}"/>',
+           f'    <string name="fov_axis" value="{sen["fov_axis"]}"/>',
+           f'    <transform name="to_world"><matrix value="{_matrix(sen["to_world"])}"/></transform>',
+           f'    <film type="hdrfilm"><integer name="width" value="{w}"/><integer name="height" value="{h}"/>'
+           f'<rfilter type="box"/>{film}</film>',
+           f'    <sampler type="independent"><integer name="sample_count" value="{bench.spp}"/></sampler>',
+           '  </sensor>',
+           f'  <shape type="ply" id="blob"><string name="filename" value="{ply}"/>'
+           f'<bsdf type="roughplastic"><float name="alpha" value="0.2"/>'
+           f'<rgb name="diffuse_reflectance" value="{kd[0]}, {kd[1]}, {kd[2]}"/></bsdf></shape>',
+           f'  <shape type="rectangle" id="ground"><transform name="to_world"><matrix value="{_matrix(s["ground"]["to_world"])}"/>'
+           f'</transform><bsdf type="diffuse"><rgb name="reflectance" value="{g[0]}, {g[1]}, {g[2]}"/></bsdf></shape>']
+    for k, v in s.items():
+        if k.startswith("light"):
+            p, c = v["position"], v["intensity"]["value"]
+            out.append(f'  <emitter type="point" id="{k}"><point name="position" x="{p[0]}" y="{p[1]}" z="{p[2]}"/>'
+                       f'<rgb name="intensity" value="{c[0]}, {c[1]}, {c[2]}"/></emitter>')
+    out.append("</scene>")
+    path = os.path.join(folder, "bench.xml")
+    with open(path, "w") as f:
+        f.write("\n".join(out) + "\n")
+    return path

@@ -99,11 +99,12 @@ def _many_lights_scene(mi, count=13):
     return d
 
 
-def test_many_mixed_delta_lights(mi):
+@pytest.mark.parametrize("spp", [1, 4])    # 1: plain per-pixel stores; 4: atomic per-pixel sums
+def test_many_mixed_delta_lights(mi, spp):
     from localshade.scene.loading import load_scene
-    loaded = load_scene(_many_lights_scene(mi), spp=4)
+    loaded = load_scene(_many_lights_scene(mi), spp=spp)
     assert len(list(loaded.scene.emitters())) == 13
-    _compare(loaded, "13 mixed delta lights")
+    _compare(loaded, f"13 mixed delta lights, {spp} spp")
 
 
 def test_auto_picks_one_pass_and_refuses_non_delta(mi):

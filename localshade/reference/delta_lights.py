@@ -18,9 +18,9 @@ kernel with Mitsuba's own parts only — ``scene.ray_intersect``, ``si.bsdf().ev
 does not grow with the number of emitters (the loop is symbolic), so a 256-light reference costs
 far less than 256 renders.
 
-AOVs: ``m2.R/G/B`` = :math:`\\sum_e L_e^2` (the per-light second moments, summed) and one
-``light_<k>.R/G/B`` triple per emitter (read from a :func:`drjit.alloc_local` buffer the loop
-writes by emitter index).  :func:`render_one_pass` turns them into the same Frame as the
+AOVs: ``m2.R/G/B`` = :math:`\\sum_e L_e^2` (the per-light second moments, summed); each
+emitter's own image is summed per pixel into a device buffer by the loop (see
+:class:`DeltaLightsIntegrator`).  :func:`render_one_pass` turns them into the same Frame as the
 per-emitter sum: beauty, ``variance`` (the sum of the lights' per-sample variances,
 :math:`\\sum_e E[L_e^2] - E[L_e]^2`) and ``light_<id>`` layers.
 """
@@ -47,13 +47,22 @@ def _is_delta(emitter) -> bool:
 class DeltaLightsIntegrator(mi.SamplingIntegrator):
     """All delta emitters of the scene in one symbolic loop (see the module notes).
 
-    ``light_layers`` (default True) adds one ``light_<k>`` AOV triple per emitter.
+    With ``light_layers`` (default True), each emitter's contribution is also summed per pixel
+    into a device buffer (``scatter_reduce`` from inside the loop, indexed by emitter and pixel)
+    instead of as film AOVs: 3 film channels per emitter would make the film, not the lights,
+    the cost (a 256-light film of 771 channels compiled for 15 s).  :meth:`render` divides it by
+    the pass's spp (a box filter gives every sample weight 1, as the film does) and appends it
+    to :attr:`pass_layers` (``n × 3 × H × W`` float32, per pass).  The pixel of sample ``j`` is
+    ``j // spp``: the order in which ``SamplingIntegrator::render`` lays out one wavefront
+    (``tests/test_one_pass_reference.py`` checks every layer against the per-emitter renders).
     """
 
     def __init__(self, props=None, *, light_layers: bool = True):
         super().__init__(props if props is not None else mi.Properties())
         self.light_layers = bool(light_layers)
         self._count = 0
+        self._buf = None
+        self.pass_layers: list = []
 
     def prepare_for(self, scene) -> int:
         emitters = list(scene.emitters())
@@ -66,11 +75,24 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         return self._count
 
     def aov_names(self):
-        names = ["m2.R", "m2.G", "m2.B"]
-        if self.light_layers:
-            for k in range(self._count):
-                names += [f"light_{k}.R", f"light_{k}.G", f"light_{k}.B"]
-        return names
+        return ["m2.R", "m2.G", "m2.B"]
+
+    def render(self, scene, sensor=0, seed=0, spp=0, develop=True, evaluate=True):
+        s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
+        film = s.film()
+        if film.sample_border() or not film.rfilter().is_box_filter():
+            raise UnsupportedError(str(film.id() or "film"), "the one-pass reference needs a box filter "
+                                                             "and no sample border")
+        spp = int(spp) if spp else int(s.sampler().sample_count())
+        w, h = (int(x) for x in film.crop_size())
+        self._npix, self._spp = w * h, spp
+        self._buf = dr.zeros(mi.Float, self._count * 3 * w * h) if (self.light_layers and self._count) else None
+        img = super().render(scene, sensor, seed, spp, develop, evaluate)
+        if self._buf is not None:
+            layers = self._buf * (1.0 / spp) if spp > 1 else self._buf
+            self.pass_layers.append(np.array(layers, dtype=np.float32).reshape(self._count, 3, h, w))
+            self._buf = None
+        return img
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         active = mi.Bool(active)
@@ -81,34 +103,31 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         smooth = hit & mi.has_flag(bsdf.flags(), mi.BSDFFlags.Smooth)
         emitters = scene.emitters_dr()
         n = self._count
-        buf = dr.alloc_local(mi.Color3f, n, mi.Color3f(0.0)) if (self.light_layers and n) else None
+        buf = self._buf
+        if buf is not None:
+            pixel = dr.arange(mi.UInt32, dr.width(ray.o.x)) // self._spp
+            npix = self._npix
+            one = self._spp == 1
 
-        def cond(i, L, m2, *_):
-            return i < n
-
-        def body(i, L, m2, *rest):
+        def body(i, L, m2):
             e = dr.gather(mi.EmitterPtr, emitters, i, smooth)
             ds, spec = e.sample_direction(si, mi.Point2f(0.5), smooth)
             live = smooth & (ds.pdf != 0.0) & dr.any(mi.Color3f(spec) != 0.0)
             live &= ~scene.ray_test(si.spawn_ray_to(ds.p), live)
             f = bsdf.eval(ctx, si, si.to_local(ds.d), live)
             c = dr.select(live, mi.Color3f(spec * f), 0.0)
-            L = L + c
-            m2 = m2 + c * c
-            if rest:
-                rest[0][i] = c
-            return (i + 1, L, m2, *rest)
+            if buf is not None:
+                base = i * 3 * npix + pixel
+                for ch in range(3):      # one sample per pixel: a plain store, no atomic add
+                    if one:
+                        dr.scatter(buf, c[ch], base + ch * npix, live)
+                    else:
+                        dr.scatter_reduce(dr.ReduceOp.Add, buf, c[ch], base + ch * npix, live)
+            return i + 1, L + c, m2 + c * c
 
-        state = (mi.UInt32(0), mi.Color3f(0.0), mi.Color3f(0.0)) + ((buf,) if buf is not None else ())
-        state = dr.while_loop(state, cond, body, labels=("i", "L", "m2") + (("buf",) if buf is not None else ()),
-                              label="delta_lights")
-        L, m2 = state[1], state[2]
-        aovs = [*m2]
-        if buf is not None:
-            out = state[3]
-            for k in range(n):
-                aovs += [*out[k]]
-        return mi.Spectrum(L), hit, aovs
+        _, L, m2 = dr.while_loop((mi.UInt32(0), mi.Color3f(0.0), mi.Color3f(0.0)),
+                                 lambda i, L, m2: i < n, body, labels=("i", "L", "m2"), label="delta_lights")
+        return mi.Spectrum(L), hit, [*m2]
 
 
 def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_layers: bool = True) -> Frame:
@@ -129,13 +148,26 @@ def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_laye
     frame = Frame({})
     frame.set_layer("", np.concatenate([rgb, f.alpha[..., None]], axis=-1), ("R", "G", "B", "A"))
     m2 = f.layer("m2").astype(np.float64)
-    if light_layers or n <= 1:
+    layers = None
+    if light_layers and n:
+        # passes averaged as render_frame averages them (float64, then float32)
+        passes = integ.pass_layers
+        layers = passes[0] if len(passes) == 1 else (
+            sum(p.astype(np.float64) for p in passes) / len(passes)).astype(np.float32)
+    if layers is not None or n <= 1:
         # sum over lights of E[L_e^2] - E[L_e]^2 (the per-emitter path's sum of variances)
-        sq = rgb.astype(np.float64) ** 2 if n <= 1 else sum(
-            f.layer(f"light_{k}").astype(np.float64) ** 2 for k in range(n))
+        if layers is None:
+            sq = rgb.astype(np.float64) ** 2
+        else:
+            sq = np.zeros(layers.shape[1:], np.float64)
+            for k in range(n):
+                sq += np.square(layers[k], dtype=np.float64)
+            sq = np.moveaxis(sq, 0, -1)
         frame.set_layer("variance", np.maximum(m2 - sq, 0.0), ("R", "G", "B"))
     # without the per-light means the per-light variances are unknown: no variance layer
-    if light_layers:
+    if layers is not None:
         for k, e in enumerate(loaded.scene.emitters()):
-            frame.set_layer(light_layer_name(light_source_id(e, k)), f.layer(f"light_{k}"), ("R", "G", "B"))
+            name = light_layer_name(light_source_id(e, k))
+            for ch, c in enumerate("RGB"):
+                frame.channels[f"{name}.{c}"] = layers[k, ch]
     return frame
