@@ -11,11 +11,21 @@ Dr.Jit's LLVM backend needs libLLVM >= 16: LLVM 15 aborts the whole process on M
 
 and records what it tried, so that the failure message says exactly that.
 
+Start-up (``docs/design.md`` §5): :func:`init` sets the variant with Dr.Jit's ``@dr.syntax``
+made lazy (:func:`_deferred_syntax`).  ``mi.set_variant`` imports Mitsuba's Python AD integrators
+(``prb``, ``prbvolpath``, ``direct_projective``, …), whose ``@dr.syntax`` decorators each read
+and re-parse their method's source at import: 50–90 ms of every process's start-up on a 2-core
+machine, for integrators localshade never uses.  Deferred, each method is transformed on its
+first call instead — the same transformation of the same function, so a user who renders with
+``prb`` gets the same code, later.  ``LOCALSHADE_EAGER_SYNTAX=1`` turns this off.
+
 Variants: ``auto`` means ``cuda_ad_rgb`` where a CUDA driver and GPU exist, else ``llvm_ad_rgb``.
 ``LOCALSHADE_VARIANT`` or :func:`init`'s argument overrides it.
 """
 from __future__ import annotations
 
+import contextlib
+import functools
 import glob
 import importlib.metadata
 import os
@@ -116,6 +126,33 @@ def resolve_variant(variant: str | None = None) -> str:
     return variant
 
 
+@contextlib.contextmanager
+def _deferred_syntax(dr):
+    """While active, ``dr.syntax`` returns a wrapper that transforms the function on first call."""
+    if os.environ.get("LOCALSHADE_EAGER_SYNTAX") == "1" or not hasattr(dr, "syntax"):
+        yield
+        return
+    eager = dr.syntax
+
+    def lazy(f=None, **kwargs):
+        if f is None:                                   # @dr.syntax(print_code=True) style
+            return lambda g: lazy(g, **kwargs)
+        done: list = []
+
+        @functools.wraps(f)
+        def call(*args, **kw):
+            if not done:
+                done.append(eager(f, **kwargs))
+            return done[0](*args, **kw)
+        return call
+
+    dr.syntax = lazy
+    try:
+        yield
+    finally:
+        dr.syntax = eager
+
+
 def init(variant: str | None = None):
     """Set up libLLVM and the Mitsuba variant once; return the ``mitsuba`` module.
 
@@ -147,7 +184,8 @@ def init(variant: str | None = None):
         want = "llvm_ad_rgb"
         ensure_libllvm()
     try:
-        mi.set_variant(want)
+        with _deferred_syntax(dr):
+            mi.set_variant(want)
     except Exception as exc:  # pragma: no cover - depends on the machine
         raise RuntimeSetupError(f"cannot set Mitsuba variant {want}: {exc}") from exc
     _variant = want

@@ -60,3 +60,22 @@ def test_cuda_without_a_gpu_is_a_clear_error(tmp_path):
     assert r.stderr.strip().startswith("localshade: variant cuda_ad_rgb needs a CUDA GPU")
     assert len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "o.exr").exists()
+
+
+def test_deferred_syntax_keeps_mitsubas_python_integrators_working():
+    """runtime.init defers Mitsuba's @dr.syntax transformations: prb must still render, and equal
+    the eager start-up's render (a subprocess each, since the variant is set once per process)."""
+    code = ("import localshade, numpy as np; mi = localshade.init('llvm_ad_rgb'); import drjit as dr\n"
+            "d = mi.cornell_box(); d['sensor']['film'].update(width=16, height=16); s = mi.load_dict(d)\n"
+            "img = mi.render(s, integrator=mi.load_dict({'type': 'prb', 'max_depth': 3}), spp=2)\n"
+            "print(float(np.sum(np.array(img, dtype=np.float64))), dr.syntax.__module__)")
+    out = {}
+    for eager in ("0", "1"):
+        env = dict(os.environ, LOCALSHADE_EAGER_SYNTAX=eager)
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+        assert p.returncode == 0, p.stderr[-2000:]
+        total, module = p.stdout.split()
+        out[eager] = float(total)
+        assert "localshade" not in module          # dr.syntax itself is restored after set_variant
+    print(out)
+    assert out["0"] > 0 and out["0"] == out["1"]
