@@ -20,7 +20,11 @@ from pathlib import Path
 
 SCHEMA = "localshade-bench/1"
 RATIO_KEYS = ("local_over_visibility_floor", "drjit_speedup_over_numpy", "direct_over_local_equal_spp",
-              "direct_over_local_converged", "peak_rss_mib_1080p")
+              "direct_over_local_converged", "peak_rss_mib_1080p",
+              # issue #12 (benchmarks/scale.py)
+              "end_to_end_over_floor", "mi_render_over_floor", "reference_256_over_4_lights",
+              "cli_over_mitsuba_executable", "rss_1m_tris_over_mitsuba", "cold_compile_256_over_4_lights",
+              "dask_2_over_1_workers")
 
 
 def _log(msg: str) -> None:
@@ -51,13 +55,26 @@ def run(cfg, repo: Path, *, scaling_png: Path | None = None) -> dict:
     ]
     if cfg.rss:
         steps.append(("peak_rss_mib_1080p", lambda: {"peak_rss_mib_1080p": measure.peak_rss(cfg)}))
+    from . import scale
+    info: dict = {}
+    steps += [
+        ("end_to_end / mi.render over floor", lambda: scale.floor_ratios(ratios["local_over_visibility_floor"])),
+        ("reference_256_over_4_lights", lambda: {"reference_256_over_4_lights": scale.reference_lights(cfg, cache)}),
+        ("cli_over_mitsuba_executable", lambda: {"cli_over_mitsuba_executable": scale.whole_process(cfg)}),
+        ("exr writers", lambda: info.update(exr_writers=scale.exr_writers(cfg, loaded)) or {}),
+        ("cold_compile_256_over_4_lights", lambda: {"cold_compile_256_over_4_lights": scale.light_compile(cfg, cache)}),
+    ]
+    if cfg.big and cfg.rss:
+        steps.append(("rss_1m_tris_over_mitsuba", lambda: {"rss_1m_tris_over_mitsuba": scale.big_mesh(cfg, cache)}))
+    if cfg.dask:
+        steps.append(("dask_2_over_1_workers", lambda: {"dask_2_over_1_workers": scale.dask_workers(cfg)}))
     for name, fn in steps:
         t0 = time.perf_counter()
         ratios.update(fn())
         _log(f"  {name}: {time.perf_counter() - t0:.1f} s")
     t0 = time.perf_counter()
     checks = {"no_recompile_on_light_sweep": measure.sweep_recompiles(cfg, loaded),
-              "render_local_overhead_multipass": measure.multipass_overhead(cfg, loaded)}
+              "render_local_overhead_multipass": measure.multipass_overhead(cfg, loaded), **info}
     _log(f"  light sweep, multi-pass overhead: {time.perf_counter() - t0:.1f} s")
     scaling: dict = {"skipped": "full run only (make bench)"}
     if cfg.scaling:
@@ -121,6 +138,9 @@ def format_table(doc: dict) -> str:
             continue
         cold = e.get("cold", {}).get("ratio") if isinstance(e.get("cold"), dict) else None
         target = f"{e['op']} {_fmt(e['target'])}" if e.get("target") is not None else "-"
+        if "value" not in e:                     # skipped (e.g. dask not installed)
+            lines.append(f"{key:<30} {'-':>8} {'':>8} {'':>9}  {'-':<5} {e.get('skipped', '')}")
+            continue
         ok = {True: "PASS", False: "FAIL", None: "-"}[e.get("pass")]
         lines.append(f"{key:<30} {_fmt(e['value'], e.get('unit', '')):>8} {_fmt(cold):>8} {target:>9}  {ok:<5} "
                      f"{_detail(key, e)}")
@@ -133,6 +153,11 @@ def format_table(doc: dict) -> str:
         lines.append(f"{'render_local overhead':<30} {_fmt(mp['overhead_ratio']):>8} {'':>8} {'(info)':>9}  {'':<5} "
                      f"{mp['spp']} spp = {mp['passes']} passes: {mp['render_local_ms']:.0f} ms vs "
                      f"{mp['passes_x_one_pass_ms']:.0f} ms of rendering")
+    ex = doc.get("checks", {}).get("exr_writers")
+    if ex:
+        lines.append(f"{'exr writer speed-up':<30} {_fmt(ex['speedup_over_current']):>8} {'':>8} {'(info)':>9}  {'':<5} "
+                     f"winner {ex['winner']} {ex['ms'][ex['winner']]['median_ms']:.0f} ms vs current "
+                     f"{ex['ms']['openexr_zip_1thread']['median_ms']:.0f} ms ({ex['channels']} channels)")
     lines.append("")
     lines.append(f"{doc['seconds']:.0f} s; JSON: reports/bench/latest.json; reproduce: {doc['reproduce']}")
     return "\n".join(lines)
@@ -155,6 +180,32 @@ def _detail(key: str, e: dict) -> str:
         exl = " (extrapolated)" if e["search"]["local"]["extrapolated"] else ""
         return (f"direct {e['spp_direct']} spp{ex} {e['direct_s']:.2f} s vs local {e['spp_local']} spp{exl} "
                 f"{e['local_s']:.3f} s")
+    if key == "end_to_end_over_floor":
+        return f"render_local {e.get('render_local_ms') or 0:.0f} ms vs floor into a Frame {e.get('render_frame_floor_ms') or 0:.0f} ms"
+    if key == "mi_render_over_floor":
+        return f"local via mi.render {(e.get('local') or {}).get('median_ms', 0):.1f} ms (warm)"
+    if key == "reference_256_over_4_lights":
+        c = e["cold"]["ms"]
+        pl = ", ".join(f"{k}: {v:.2f} s" for k, v in e.get("per_light_cold_s", {}).items())
+        return (f"{e['mode']}: " + " vs ".join(f"{k} lights {v:.0f} ms" for k, v in sorted(c.items(), key=lambda kv: -int(kv[0])))
+                + f" cold; warm {_fmt(e['warm']['ratio'])}x; per_light {pl}")
+    if key == "cli_over_mitsuba_executable":
+        return (f"localshade {e['localshade']['median_ms']:.0f} ms vs mitsuba {e['mitsuba']['median_ms']:.0f} ms, "
+                f"{e['channels']['localshade']}/{e['channels']['mitsuba']} channels")
+    if key == "rss_1m_tris_over_mitsuba":
+        k = e["children"]
+        tv = "; ".join(f"{r} {_fmt(t['ratio'])}x floor" for r, t in e.get("time_vs_floor", {}).items())
+        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB, "
+                f"{e['triangles']:,} tris; {tv}")
+    if key == "cold_compile_256_over_4_lights":
+        c = e["cold"]["ms"]
+        ll = e.get("light_loop")
+        extra = f"; light_loop {_fmt(ll['value'])}x" if isinstance(ll, dict) and "value" in ll else ""
+        return (" vs ".join(f"{k} lights {v:.0f} ms" for k, v in sorted(c.items(), key=lambda kv: -int(kv[0])))
+                + f" cold ({e.get('path', '')[:10]}){extra}")
+    if key == "dask_2_over_1_workers":
+        s = e["seconds"]
+        return f"2 workers {s['2']:.1f} s vs 1 worker {s['1']:.1f} s ({e['cells']} cells)"
     if key == "peak_rss_mib_1080p":
         c = e.get("child", {})
         return f"{c.get('channels')} channels, render_local {c.get('seconds', 0):.1f} s"

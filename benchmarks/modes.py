@@ -38,6 +38,24 @@ class BenchConfig:
     scaling_triangles: tuple[int, ...] = (1_000, 10_000, 100_000, 1_000_000)
     scaling_shading: tuple[str, ...] = ("flat", "gouraud", "phong")
     check: bool = False
+    # scale (benchmarks/scale.py)
+    warm_reps_slow: int = 3           # warm rounds of the slower scale comparisons
+    ref_resolution: int = 256         # reference_256_over_4_lights
+    ref_spp: int = 1
+    ref_lights: int = 256
+    ref_triangles: int = 20_000
+    ref_audit_lights: tuple[int, ...] = (4,)    # per-emitter path timed once each ("before")
+    cli_reps: int = 3                 # cli_over_mitsuba_executable rounds
+    exr_reps: int = 3
+    big: bool = True                  # rss_1m_tris_over_mitsuba and time vs floor
+    big_triangles: int = 1_000_000
+    big_resolutions: tuple[tuple[int, int], ...] = ((1920, 1080),)
+    big_reps: int = 3
+    compile_resolution: int = 256     # cold_compile_256_over_4_lights
+    compile_lights: int = 256
+    dask: bool = False                # dask_2_over_1_workers
+    dask_resolution: int = 96
+    dask_spp: int = 16
     notes: tuple[str, ...] = field(default_factory=tuple)
 
 
@@ -45,11 +63,16 @@ QUICK = BenchConfig(mode="quick")
 
 FULL = replace(QUICK, mode="full", warm_reps=15, cold_reps=5, e2e_reps=5, numpy_reps=5,
                conv_resolution=256, conv_ref_spp=16384, conv_max_spp=4096, conv_time_reps=5,
-               sweep_values=5, scaling=True, scaling_reps=5, check=True)
+               sweep_values=5, scaling=True, scaling_reps=5, check=True,
+               warm_reps_slow=5, ref_audit_lights=(4, 256), cli_reps=5, exr_reps=5,
+               big_resolutions=((1920, 1080), (3840, 2160)), dask=True)
 
 TINY = replace(QUICK, mode="tiny", resolution=64, triangles=2_000, warm_reps=1, cold_reps=1, e2e_reps=1,
                numpy_reps=1, conv_resolution=16, conv_ref_spp=16, conv_max_spp=2, conv_time_reps=1,
                rss_resolution=(64, 36), sweep_values=2, multipass_spp=4, multipass_reps=1, scaling_reps=1, scaling_resolutions=(32, 48),
-               scaling_lights=(1, 2), scaling_triangles=(500, 2_000), scaling_shading=("flat", "phong"))
+               scaling_lights=(1, 2), scaling_triangles=(500, 2_000), scaling_shading=("flat", "phong"),
+               warm_reps_slow=1, ref_resolution=32, ref_lights=16, ref_triangles=2_000, cli_reps=1, exr_reps=1,
+               big_triangles=20_000, big_resolutions=((64, 36),), big_reps=1, compile_resolution=32,
+               compile_lights=16, dask_resolution=16, dask_spp=2)
 
 MODES = {"quick": QUICK, "full": FULL, "tiny": TINY}

@@ -1,0 +1,393 @@
+"""Scale benchmarks (issue #12): reference cost vs light count, whole process, EXR writers, big
+meshes, light-count compile cost, Dask workers.  Each is measured side by side (interleaved
+where it can be) in one run; see :mod:`benchmarks.timing` for the clocks.
+
+==================================  ============================================================
+``reference_256_over_4_lights``     ``render_reference`` (``auto``: the one-pass delta-light
+                                    reference) of the benchmark scene with 256 point lights over
+                                    the same with 4, cold (compiled from scratch: a reference is
+                                    rendered once, then cached).  Target ≤ 3.  Warm and the
+                                    per-emitter audit path are recorded beside it.
+``end_to_end_over_floor``           ``render_local`` (scene import, render, Frame of every layer)
+                                    over ``render_frame`` of the ``aov`` depth floor into a
+                                    Frame (from :func:`benchmarks.measure.visibility_floor`).
+                                    Target ≤ 1.5.
+``mi_render_over_floor``            the local render through ``mi.render`` (Mitsuba's interleaved
+                                    tensor) over the floor.  Target ≤ 1.2.
+``cli_over_mitsuba_executable``     whole process: ``localshade render`` of the 1024² scene XML
+                                    over the ``mitsuba`` executable rendering ``aov`` + ``direct``
+                                    with as many float32 channels, each writing its EXR.
+                                    Target ≤ 0.8.
+``rss_1m_tris_over_mitsuba``        peak RSS (VmHWM) of a child process rendering a ~1M-triangle
+                                    mesh at 1920×1080 with ``render_local`` over one rendering it
+                                    with Mitsuba's ``aov`` (depth) integrator.  Target ≤ 1.3.
+``cold_compile_256_over_4_lights``  cold (compile) time of the local render with 256 point
+                                    lights over 4 (light-count dependence of the kernel).
+                                    Target ≤ 1.5 (proposed here).
+``dask_2_over_1_workers``           a study's wall time on a Dask ``LocalCluster`` with 2
+                                    workers over 1 (``make bench`` only; information, a speed-up
+                                    is a ratio below 1).
+==================================  ============================================================
+"""
+from __future__ import annotations
+
+import localshade
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+mi = localshade.init()
+import drjit as dr  # noqa: E402
+
+from localshade.local.render import render_local  # noqa: E402
+from localshade.scene.loading import load_scene  # noqa: E402
+
+from .measure import MODEL, _ms, _timing, entry, local_integrator, renderer  # noqa: E402
+from .scene import build_scene, write_xml  # noqa: E402
+from .timing import KernelCache, cold_interleaved, interleaved, median  # noqa: E402
+
+RUN_PY = Path(__file__).resolve().parent / "run.py"
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+# ---- 1. the reference: 256 lights over 4 ------------------------------------------------------
+
+def reference_lights(cfg, cache: KernelCache) -> dict:
+    from localshade.reference.direct import render_reference
+    r, spp = cfg.ref_resolution, cfg.ref_spp
+    counts = (4, cfg.ref_lights)
+    loaded = {}
+    keep = []
+    for n in counts:
+        b = build_scene(triangles=cfg.ref_triangles, lights=n, resolution=(r, r), spp=spp)
+        keep.append(b)
+        loaded[n] = load_scene(b.scene, spp=spp)
+    fns = {f"{n}": (lambda l=loaded[n]: render_reference(None, loaded=l)) for n in counts}
+    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    warm = interleaved(fns, cfg.warm_reps_slow)
+    a, b = str(counts[1]), str(counts[0])
+    mode = json.loads(render_reference(None, loaded=loaded[counts[0]]).attributes["settings"])["mode"]
+    audit = {}
+    for n in cfg.ref_audit_lights:              # the per-emitter path, once each (the "before")
+        l = loaded.get(n)
+        if l is None:
+            bb = build_scene(triangles=cfg.ref_triangles, lights=n, resolution=(r, r), spp=spp)
+            keep.append(bb)
+            l = load_scene(bb.scene, spp=spp)
+        cache.make_cold()
+        t0 = time.perf_counter()
+        render_reference(None, loaded=l, mode="per_light")
+        audit[str(n)] = round(time.perf_counter() - t0, 3)
+    value = cold[a]["median_s"] / cold[b]["median_s"]
+    return entry(value, 3.0, "<=", "ratio",
+                 cold={"ratio": value, "kind": cache.kind, "ms": {k: _ms(v["median_s"]) for k, v in cold.items()},
+                       "kernels": {k: v["kernels"] for k, v in cold.items()}},
+                 warm={"ratio": median(warm[a]) / median(warm[b]), **{k: _timing(v) for k, v in warm.items()}},
+                 mode=mode, per_light_cold_s=audit,
+                 resolution=f"{r}x{r}", spp=spp, triangles=keep[0].triangles,
+                 what=f"render_reference (auto = {mode}) with {counts[1]} point lights over {counts[0]}, cold "
+                      "(kernel compiled from scratch, as a reference is rendered once and then cached); "
+                      "per_light_cold_s: the per-emitter audit path (one render per emitter)")
+
+
+# ---- 2. end to end and mi.render over the floor (numbers from visibility_floor) ---------------
+
+def floor_ratios(vis: dict) -> dict:
+    e2e = vis.get("end_to_end", {})
+    via = vis.get("via_mi_render", {})
+    return {
+        "end_to_end_over_floor": entry(e2e.get("ratio", float("nan")), 1.5, "<=", "ratio",
+                                       render_local_ms=e2e.get("render_local_ms"),
+                                       render_frame_floor_ms=e2e.get("render_frame_floor_ms"),
+                                       what=e2e.get("what")),
+        "mi_render_over_floor": entry(via.get("ratio", float("nan")), 1.2, "<=", "ratio",
+                                      cold_ratio=via.get("cold_ratio"), local=via.get("local"),
+                                      what=via.get("what")),
+    }
+
+
+# ---- 3. whole process: localshade render vs the mitsuba executable ---------------------------
+
+AOV_CHOICES = [("alb", "albedo", 3), ("nn", "sh_normal", 3), ("ng", "geo_normal", 3), ("pp", "position", 3),
+               ("du", "dp_du", 3), ("dv", "dp_dv", 3), ("uv", "uv", 2), ("dd.y", "depth", 1),
+               ("pi", "prim_index", 1), ("si", "shape_index", 1)]
+
+
+def _aov_list(extra: int) -> str:
+    """Mitsuba ``aov`` channels adding up to ``extra`` film channels."""
+    out, left = [], extra
+    for name, kind, k in AOV_CHOICES:
+        if k <= left:
+            out.append(f"{name}:{kind}")
+            left -= k
+    if left:
+        raise RuntimeError(f"cannot make {extra} aov channels")
+    return ",".join(out)
+
+
+def _exr_channels(path) -> int:
+    import OpenEXR
+    with OpenEXR.File(str(path), separate_channels=True) as f:
+        return len(f.channels())
+
+
+def _mitsuba_executable() -> str:
+    exe = Path(sys.executable).with_name("mitsuba")
+    return str(exe) if exe.exists() else "mitsuba"
+
+
+def whole_process(cfg) -> dict:
+    r = cfg.resolution
+    bench = build_scene(triangles=cfg.triangles, lights=cfg.lights, resolution=(r, r), spp=1)
+    tmp = tempfile.mkdtemp(prefix="localshade-bench-cli-")
+    env = dict(os.environ)          # DRJIT_LIBLLVM_PATH (set by runtime.init) and the private kernel cache
+    ls_xml = write_xml(bench, os.path.join(tmp, "ls"))
+    ls_out = os.path.join(tmp, "ls.exr")
+    ls_cmd = [sys.executable, "-m", "localshade", "render", ls_xml, "-o", ls_out]
+    p = subprocess.run(ls_cmd, capture_output=True, text=True, env=env, timeout=600)
+    if p.returncode:
+        raise RuntimeError(f"localshade render failed: {p.stderr[-1500:]}")
+    n_ls = _exr_channels(ls_out)
+    aovs = _aov_list(n_ls - 8)      # the film's R,G,B,A and the nested direct's own R,G,B,A AOV
+    mts_xml = write_xml(bench, os.path.join(tmp, "mts"),
+                        integrator=f'<integrator type="aov"><string name="aovs" value="{aovs}"/>'
+                                   '<integrator type="direct"/></integrator>',
+                        film='<string name="component_format" value="float32"/><string name="pixel_format" value="rgba"/>')
+    mts_out = os.path.join(tmp, "mts.exr")
+    mts_cmd = [_mitsuba_executable(), "-m", mi.variant(), "-o", mts_out, mts_xml]
+
+    def run(cmd):
+        def go():
+            q = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+            if q.returncode:
+                raise RuntimeError(f"{cmd[0]} failed ({q.returncode}): {q.stderr[-1500:]}")
+        return go
+    try:
+        times = interleaved({"localshade": run(ls_cmd), "mitsuba": run(mts_cmd)}, cfg.cli_reps)
+        n_mts = _exr_channels(mts_out)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    startup = _startup_breakdown(env)
+    value = median(times["localshade"]) / median(times["mitsuba"])
+    return entry(value, 0.8, "<=", "ratio",
+                 localshade=_timing(times["localshade"]), mitsuba=_timing(times["mitsuba"]),
+                 channels={"localshade": n_ls, "mitsuba": n_mts}, mitsuba_aovs=aovs,
+                 compression={"localshade": "zip (its default)", "mitsuba": "piz (Bitmap's only lossless)"},
+                 startup=startup, resolution=f"{r}x{r}", spp=1,
+                 what="whole process, wall clock: `python -m localshade render scene.xml -o out.exr` over "
+                      "`mitsuba -m <variant> -o out.exr scene.xml` with Mitsuba's aov integrator around direct, "
+                      "as many float32 channels; both after one untimed round (kernels in the on-disk cache)")
+
+
+def _startup_breakdown(env) -> dict:
+    """Seconds of each start-up step in a fresh process (imports, set_variant, plugins)."""
+    code = ("import time; t=[time.perf_counter()]\n"
+            "import localshade.runtime as r; r.ensure_libllvm(); t.append(time.perf_counter())\n"
+            "import drjit; t.append(time.perf_counter())\n"
+            "import mitsuba; t.append(time.perf_counter())\n"
+            "r.init(); t.append(time.perf_counter())\n"
+            "import localshade.plugins as p; p.register(); t.append(time.perf_counter())\n"
+            "import localshade.cli as c; t.append(time.perf_counter())\n"
+            "print(' '.join(f'{b-a:.4f}' for a, b in zip(t, t[1:])))")
+    keys = ("find_libllvm_s", "import_drjit_s", "import_mitsuba_s", "set_variant_s", "register_plugins_s",
+            "import_cli_s")
+    out = {}
+    for label, eager in (("deferred_syntax", "0"), ("eager_syntax", "1")):
+        p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                           env=dict(env, LOCALSHADE_EAGER_SYNTAX=eager))
+        if p.returncode == 0:
+            out[label] = dict(zip(keys, (float(x) for x in p.stdout.split())))
+    return out
+
+
+# ---- 4. EXR writers ------------------------------------------------------------------------
+
+def exr_writers(cfg, loaded) -> dict:
+    """Write one render_local Frame (every layer) with each writer; interleaved, median ms."""
+    import OpenEXR
+    frame = render_local(None, MODEL, loaded=loaded)
+    names = sorted(frame.channels)
+    chans = {k: np.ascontiguousarray(frame.channels[k], dtype=np.float32) for k in names}
+    stack = np.ascontiguousarray(np.stack([chans[k] for k in names], axis=-1))
+    tmp = tempfile.mkdtemp(prefix="localshade-bench-exr-")
+    threads = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    before = OpenEXR.global_thread_count()
+
+    def openexr(comp, nthreads):
+        def go():
+            OpenEXR.set_global_thread_count(nthreads)
+            header = {"compression": comp, "type": OpenEXR.scanlineimage}
+            with OpenEXR.File(header, chans, num_threads=max(1, nthreads)) as f:
+                f.write(os.path.join(tmp, "o.exr"))
+        return go
+
+    def bitmap():
+        b = mi.Bitmap(stack, pixel_format=mi.Bitmap.PixelFormat.MultiChannel, channel_names=names)
+        b.write(os.path.join(tmp, "b.exr"))
+
+    fns = {"openexr_zip_1thread": openexr(OpenEXR.ZIP_COMPRESSION, 0),
+           f"openexr_zip_{threads}threads": openexr(OpenEXR.ZIP_COMPRESSION, threads),
+           "openexr_piz_1thread": openexr(OpenEXR.PIZ_COMPRESSION, 0),
+           f"openexr_piz_{threads}threads": openexr(OpenEXR.PIZ_COMPRESSION, threads),
+           "mi_bitmap_piz": bitmap}
+    try:
+        t = interleaved(fns, cfg.exr_reps)
+    finally:
+        OpenEXR.set_global_thread_count(before)
+        shutil.rmtree(tmp, ignore_errors=True)
+    ms = {k: _timing(v) for k, v in t.items()}
+    best = min(ms, key=lambda k: ms[k]["median_ms"])
+    base = ms["openexr_zip_1thread"]["median_ms"]
+    return {"ms": ms, "winner": best, "speedup_over_current": round(base / ms[best]["median_ms"], 3),
+            "zip_threads_speedup": round(base / ms[f"openexr_zip_{threads}threads"]["median_ms"], 3),
+            "channels": len(names), "resolution": f"{frame.size[0]}x{frame.size[1]}", "threads": threads,
+            "current": "openexr_zip_1thread (localshade.io.exr.write_exr: OpenEXR.File(header, channels).write, "
+                       "global thread count 0)",
+            "what": "the same float32 channels written by OpenEXR's File API (ZIP, localshade's default, and PIZ) "
+                    "single-threaded and with set_global_thread_count(cores) + num_threads=cores, and by "
+                    "mi.Bitmap.write (MultiChannel, PIZ: Mitsuba's lossless EXR)"}
+
+
+# ---- 5. a ~1M-triangle mesh: peak memory vs Mitsuba, time vs the floor ----------------------
+
+def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
+    """In the child: build the 1M-triangle scene, render it once, report VmHWM (MiB)."""
+    bench = build_scene(triangles=triangles, lights=4, resolution=resolution, spp=1)
+    t0 = time.perf_counter()
+    if renderer_name == "local":
+        frame = render_local(bench.scene, MODEL, spp=1)
+        channels = len(frame.channels)
+    else:
+        from localshade.local.render import render_frame
+        loaded = load_scene(bench.scene, spp=1)
+        integ = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
+        frame = render_frame(loaded, integ, channel_names=list(integ.aov_names()))
+        channels = len(frame.channels)
+    seconds = time.perf_counter() - t0
+    hwm = None
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            hwm = int(line.split()[1]) / 1024.0
+    return {"vmhwm_mib": hwm, "seconds": seconds, "channels": channels, "triangles": bench.triangles}
+
+
+def _child(args: list[str]) -> dict:
+    p = subprocess.run([sys.executable, str(RUN_PY), *args], capture_output=True, text=True, timeout=900,
+                       env=dict(os.environ))
+    if p.returncode != 0:
+        raise RuntimeError(f"child {args} failed ({p.returncode}): {p.stderr.strip()[-2000:]}")
+    return json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("{")][-1])
+
+
+def big_mesh(cfg, cache: KernelCache) -> dict:
+    w, h = cfg.big_resolutions[0]
+    tri = cfg.big_triangles
+    kids = {name: _child(["--big-child", f"{w}x{h}", "--triangles", str(tri), "--renderer", name])
+            for name in ("local", "mitsuba_aov")}
+    value = kids["local"]["vmhwm_mib"] / kids["mitsuba_aov"]["vmhwm_mib"]
+    # time vs the floor, in this process, at each resolution
+    times = {}
+    for (rw, rh) in cfg.big_resolutions:
+        b = build_scene(triangles=tri, lights=cfg.lights, resolution=(rw, rh), spp=1)
+        loaded = load_scene(b.scene, spp=1, check_memory=False)
+        local = local_integrator(loaded)
+        floor = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
+        t = interleaved({"local": lambda i=local, l=loaded: i.render_channels(l.scene, l.sensor, seed=0, spp=1),
+                         "floor": renderer(loaded, floor)}, cfg.big_reps)
+        times[f"{rw}x{rh}"] = {"local": _timing(t["local"]), "floor": _timing(t["floor"]),
+                               "ratio": median(t["local"]) / median(t["floor"])}
+        local = loaded = b = None
+        dr.flush_malloc_cache()
+    return entry(value, 1.3, "<=", "ratio", children=kids, time_vs_floor=times, triangles=kids["local"]["triangles"],
+                 what=f"VmHWM of a child building the {tri:,}-triangle scene and rendering it at {w}x{h}, 1 spp: "
+                      "render_local (every layer, into a Frame) over render_frame of Mitsuba's aov (depth) "
+                      "integrator; time_vs_floor: the local render (render_channels) over the aov floor, warm")
+
+
+# ---- 6. light count and the local kernel's compile time --------------------------------------
+
+def light_compile(cfg, cache: KernelCache) -> dict:
+    r = cfg.compile_resolution
+    out = {}
+    keep = []
+    fns = {}
+    for n in (4, cfg.compile_lights):
+        b = build_scene(triangles=cfg.ref_triangles, lights=n, resolution=(r, r), spp=1)
+        keep.append(b)
+        loaded = load_scene(b.scene, spp=1)
+        local = local_integrator(loaded)
+        fns[str(n)] = (lambda l=loaded, i=local: i.render_channels(l.scene, l.sensor, seed=0, spp=1))
+    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    warm = interleaved(fns, cfg.warm_reps_slow)
+    a, b = str(cfg.compile_lights), "4"
+    value = cold[a]["median_s"] / cold[b]["median_s"]
+    out = entry(value, 1.5, "<=", "ratio",
+                cold={"ratio": value, "kind": cache.kind,
+                      "ms": {k: _ms(v["median_s"]) for k, v in cold.items()},
+                      "kernels": {k: v["kernels"] for k, v in cold.items()}},
+                warm={"ratio": median(warm[a]) / median(warm[b]), **{k: _timing(v) for k, v in warm.items()}},
+                path="integrator (lights unrolled into the kernel; localshade.local.light_loop not wired yet)",
+                resolution=f"{r}x{r}",
+                what=f"cold time (compile from scratch) of the local render with {cfg.compile_lights} point lights "
+                     "over 4; target proposed here (a symbolic light loop makes the kernel independent of the "
+                     "light count)")
+    return out
+
+
+# ---- 7. Dask: a study on 1 and 2 workers -------------------------------------------------------
+
+STUDY_TOML = """# benchmark study: 2 presets x 4 roughnesses of the tiny test sphere (4 references, 8 cells)
+[study]
+name = "bench-dask"
+scenes = ["{scene}"]
+spp = {spp}
+seed = 0
+resolution = "{res}x{res}"
+reference = "direct"
+metrics = ["relmse"]
+
+[grid]
+model = ["textbook", "physical"]
+"param.alpha" = [0.05, 0.1, 0.2, 0.4]
+"""
+
+
+def dask_workers(cfg) -> dict:
+    try:
+        import distributed
+    except ImportError:
+        return {"skipped": "dask.distributed is not installed (pip install 'localshade[dask]')"}
+    from localshade.study.runner import load_study, run_study
+    tmp = Path(tempfile.mkdtemp(prefix="localshade-bench-dask-"))
+    scene = REPO / "tests" / "data" / "study" / "tiny_sphere.xml"
+    toml = tmp / "study.toml"
+    toml.write_text(STUDY_TOML.format(scene=scene, spp=cfg.dask_spp, res=cfg.dask_resolution))
+    study = load_study(toml)
+    times = {}
+    for workers in (1, 2):
+        with distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                      host="127.0.0.1", dashboard_address=None) as cluster, \
+                distributed.Client(cluster) as client:
+            client.run(lambda: __import__("localshade").init())     # workers start their runtime first
+            t0 = time.perf_counter()
+            run_study(study, tmp / f"out{workers}", scheduler=client, report=False)
+            times[workers] = time.perf_counter() - t0
+    shutil.rmtree(tmp, ignore_errors=True)
+    value = times[2] / times[1]
+    return entry(value, None, "<=", "ratio", seconds={str(k): round(v, 3) for k, v in times.items()},
+                 cells=8, references=4, resolution=f"{cfg.dask_resolution}x{cfg.dask_resolution}", spp=cfg.dask_spp,
+                 cores=len(os.sched_getaffinity(0)),
+                 what="wall time of one study (8 cells, 4 references) on a Dask LocalCluster with 2 worker "
+                      "processes over 1 (1 thread each; workers already started and initialised)")
