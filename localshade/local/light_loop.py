@@ -1,0 +1,247 @@
+"""Lights as data: every local light evaluated in one symbolic loop over packed light arrays.
+
+:func:`localshade.local.shading.light_terms` unrolls the lights into the kernel (one copy of
+:func:`~localshade.local.lights.sample_light` and the illumination terms per light), so the
+kernel, and its compile time, grow with the light count and every new light *set* compiles a new
+kernel.  Here the lights are columns of device arrays (:class:`PackedLights`: kind, position,
+direction, intensity, attenuation, spot cone, flaps, area-point normal), read by index inside a
+``dr.while_loop``: the traced kernel is the same for 1 or 1024 lights, and a new light set —
+other values, another count — recompiles nothing (the arrays are opaque kernel inputs; the count
+is the loop's bound, an opaque scalar too).
+
+Per light and evaluation point the arithmetic is that of :mod:`~localshade.local.lights` and
+:mod:`~localshade.local.illumination`, operation for operation, with the per-kind branches made
+selects (factors that do not apply are multiplications by exactly 1), and the visibility and
+material factors of ``local_phong``'s direct stage:
+
+.. math::  D = \\sum_l V_l \\tfrac1π K_d \\sum_c w_c I'_l(P_c) (N_c·L)^+,\\qquad
+           S = \\sum_l V_l \\tfrac1π K_s \\sum_c w_c I'_l(P_c) s_l(P_c)
+
+accumulated in light order, so the sums equal the unrolled path's to float precision
+(``tests/test_light_loop.py``).  Per-light AOVs: each light carries the index of its Mitsuba
+source; the loop adds its ``D_l + S_l`` into a :func:`drjit.alloc_local` buffer at that index
+(one entry per source: only the AOV count depends on the sources, as the film's channels do).
+
+Model settings (shading mode, falloff law, normalisation, ``warn_exponent``…) are Python-level
+switches, as in the unrolled path: changing them compiles a new kernel, changing lights does not.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from localshade import runtime
+
+runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) first
+
+import drjit as dr  # noqa: E402
+import mitsuba as mi  # noqa: E402
+import numpy as np  # noqa: E402
+
+from localshade.local.config import LocalModel  # noqa: E402
+from localshade.local.illumination import terms  # noqa: E402
+
+INV_PI = 1.0 / math.pi
+KIND = {"point": 0, "spot": 1, "directional": 2}
+
+
+@dataclass
+class PackedLights:
+    """The lights of a scene as device arrays, one entry per light (see the module notes).
+
+    Built by :func:`pack_lights`; every field is an opaque Dr.Jit array.  ``flaps`` holds all
+    lights' flap planes back to back, ``flap_start``/``flap_count`` index it per light.
+    """
+
+    count: int
+    n: mi.UInt32                 # the count, as an opaque kernel input (the loop bound)
+    kind: mi.UInt32              # KIND
+    position: mi.Point3f
+    direction: mi.Vector3f       # travel direction (directional) / beam axis (spot)
+    intensity: mi.Color3f
+    has_att: mi.Bool             # constant attenuation given (else 1/d²)
+    att: mi.Vector3f             # c1, c2, c3
+    cutoff: mi.Float             # radians
+    cos_cutoff: mi.Float
+    cos_beam: mi.Float
+    inv_width: mi.Float          # 1/(cutoff - beam_width)
+    linear: mi.Bool              # cutoff > beam_width (else a hard cone)
+    has_normal: mi.Bool
+    normal: mi.Vector3f
+    flap_start: mi.UInt32
+    flap_count: mi.UInt32
+    flaps: mi.Vector4f           # all planes (padded to two entries, like every array here)
+    source: mi.UInt32            # index into ``sources``
+    sources: list                # unique light sources, in first-seen order (the AOV order)
+
+
+def _opaque(cls, values):
+    x = cls(values)
+    dr.make_opaque(x)
+    return x
+
+
+def pack_lights(lights, sources: list | None = None) -> PackedLights:
+    """Pack ``desc.lights`` (:class:`~localshade.local.description.Light`) into device arrays.
+
+    ``sources``: the per-light AOV order (default: unique ``light.source`` in order of first
+    appearance, as ``local_phong`` orders its ``light_<id>`` layers).  The derived constants
+    (cosines, ``1/(δ - beam)``) are computed in double precision in Python as
+    :mod:`~localshade.local.lights` computes them, then stored as float32.
+    """
+    lights = list(lights)
+    sources = list(dict.fromkeys(l.source for l in lights)) if sources is None else list(sources)
+    rows = []
+    planes: list = []
+    for l in lights:
+        cutoff = math.radians(l.cutoff_deg)
+        beam = math.radians(l.beam_width_deg)
+        linear = cutoff - beam > 0
+        rows.append((KIND[l.kind], l.position, l.direction, l.intensity, l.attenuation is not None,
+                     l.attenuation or (1.0, 0.0, 0.0), cutoff, math.cos(cutoff), math.cos(beam),
+                     1.0 / (cutoff - beam) if linear else 0.0, linear, l.normal is not None,
+                     l.normal or (0.0, 0.0, 1.0), len(planes), len(l.flaps), sources.index(l.source)))
+        planes += [tuple(float(x) for x in p) for p in l.flaps]
+    # At least two entries in every array: Dr.Jit turns a gather from a 1-element array into a
+    # broadcast, i.e. another kernel; padding keeps one kernel for every light set.
+    while len(rows) < 2:
+        rows.append((0, (0, 0, 0), (0, 0, -1), (0, 0, 0), False, (1, 0, 0), 0.0, 1.0, 1.0, 0.0, False, False,
+                     (0, 0, 1), 0, 0, 0))
+    while len(planes) < 2:
+        planes.append((0.0, 0.0, 0.0, 1.0))
+    cols = list(zip(*rows))
+
+    def vec(cls, k):
+        a = np.array(cols[k], dtype=np.float64).T.astype(np.float32)
+        return _opaque(cls, a)
+    pl = np.array(planes, dtype=np.float64).T.astype(np.float32)
+    return PackedLights(
+        count=len(lights), n=_opaque(mi.UInt32, [len(lights)]),
+        kind=_opaque(mi.UInt32, list(cols[0])), position=vec(mi.Point3f, 1), direction=vec(mi.Vector3f, 2),
+        intensity=vec(mi.Color3f, 3), has_att=_opaque(mi.Bool, list(cols[4])), att=vec(mi.Vector3f, 5),
+        cutoff=_opaque(mi.Float, list(cols[6])), cos_cutoff=_opaque(mi.Float, list(cols[7])),
+        cos_beam=_opaque(mi.Float, list(cols[8])), inv_width=_opaque(mi.Float, list(cols[9])),
+        linear=_opaque(mi.Bool, list(cols[10])), has_normal=_opaque(mi.Bool, list(cols[11])),
+        normal=vec(mi.Vector3f, 12), flap_start=_opaque(mi.UInt32, list(cols[13])),
+        flap_count=_opaque(mi.UInt32, list(cols[14])), flaps=_opaque(mi.Vector4f, pl),
+        source=_opaque(mi.UInt32, list(cols[15])), sources=sources)
+
+
+@dataclass
+class LoopResult:
+    """What :func:`light_loop` returns (``mi.Color3f`` each, already × Kd or Ks, × 1/π, × visibility)."""
+
+    diffuse: mi.Color3f
+    specular: mi.Color3f
+    per_source: list             # one mi.Color3f per ``lights.sources`` entry (empty unless asked)
+
+
+def _received(L: PackedLights, i, p, model: LocalModel, active):
+    """:func:`localshade.local.lights.sample_light` for light ``i`` (gathered) at points ``p``."""
+    kind = dr.gather(mi.UInt32, L.kind, i, active)
+    I = dr.gather(mi.Color3f, L.intensity, i, active)
+    direction = dr.gather(mi.Vector3f, L.direction, i, active)
+    position = dr.gather(mi.Point3f, L.position, i, active)
+    is_dir = kind == KIND["directional"]
+    delta = position - p
+    dist = dr.norm(delta)
+    to_light = dr.select(is_dir, -direction, delta / dist)
+    # attenuation: 1/d² or min(1/(c1 + c2 d + c3 d²), 1)
+    has_att = dr.gather(mi.Bool, L.has_att, i, active)
+    c = dr.gather(mi.Vector3f, L.att, i, active)
+    f = dr.rcp(c.x + c.y * dist + c.z * dr.square(dist))
+    if model.attenuation_clamp:
+        f = dr.minimum(f, 1.0)
+    att = dr.select(has_att, f, dr.rcp(dr.square(dist)))
+    received = dr.select(is_dir, I, I * att)
+    # spot falloff
+    cos_theta = dr.dot(-to_light, direction)
+    inside = cos_theta > dr.gather(mi.Float, L.cos_cutoff, i, active)
+    if model.spot_falloff == "cone":
+        fall = mi.Float(1.0)
+    elif model.spot_falloff == "warn":
+        fall = dr.power(dr.maximum(cos_theta, 0.0), model.warn_exponent)
+    else:
+        lin = ((dr.gather(mi.Float, L.cutoff, i, active) - dr.acos(dr.clip(cos_theta, -1.0, 1.0)))
+               * dr.gather(mi.Float, L.inv_width, i, active))
+        lin = dr.select(cos_theta >= dr.gather(mi.Float, L.cos_beam, i, active), 1.0, lin)
+        fall = dr.select(dr.gather(mi.Bool, L.linear, i, active), lin, 1.0)
+    fall = dr.select(inside, fall, 0.0)
+    received = dr.select(kind == KIND["spot"], received * fall, received)
+    # a point standing in for an area emitter: I(θ) = I·cosθ
+    nrm = dr.gather(mi.Vector3f, L.normal, i, active)
+    cos_n = dr.maximum(dr.dot(nrm, -to_light), 0.0)
+    received = dr.select(dr.gather(mi.Bool, L.has_normal, i, active) & ~is_dir, received * cos_n, received)
+    # flaps: P_h · N ≥ 0 for every plane (an inner symbolic loop over this light's planes)
+    start = dr.gather(mi.UInt32, L.flap_start, i, active)
+    count = dr.gather(mi.UInt32, L.flap_count, i, active)
+
+    def flap_body(j, ok):
+        pl = dr.gather(mi.Vector4f, L.flaps, start + j, active)
+        return j + 1, ok & ((p.x * pl.x + p.y * pl.y + p.z * pl.z + pl.w) >= 0.0)
+
+    _, ok = dr.while_loop((mi.UInt32(0), mi.Bool(True)), lambda j, ok: j < count, flap_body,
+                          labels=("j", "ok"), label="flaps")
+    received = dr.select(ok, received, 0.0)
+    return to_light, received, is_dir, position, direction
+
+
+def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd, ks, lit,
+               si=None, scene=None, per_source: bool = False) -> LoopResult:
+    """Diffuse, specular and per-source sums of every light, in one symbolic loop.
+
+    Parameters
+    ----------
+    points : list of :class:`~localshade.local.shading.EvalPoint`
+        where the illumination is evaluated, with weights (1 point for flat/Phong, 3 for
+        Gouraud), normals already oriented (``shading.orient``).
+    model : LocalModel
+    lights : PackedLights
+        from :func:`pack_lights` (build it once per scene, e.g. in ``_build_tables``).
+    exponent : mi.Float
+        the Phong exponent per sample.
+    kd, ks : mi.Color3f
+        the material's reflectances per sample.
+    lit : mi.Bool
+        the samples that receive direct light.
+    si, scene :
+        the surface interaction and the scene, for shadow rays when ``model.shadows`` (rays
+        spawned exactly as the unrolled stage spawns them: ``si.spawn_ray(-direction)`` for
+        directional lights, ``si.spawn_ray_to(position)`` otherwise).
+    per_source : bool
+        also return one ``D_l + S_l`` sum per entry of ``lights.sources``.
+    """
+    nsrc = len(lights.sources) if per_source else 0
+    if model.shadows and (si is None or scene is None):
+        raise ValueError("light_loop: model.shadows needs si and scene for the shadow rays")
+    state = [mi.UInt32(0), mi.Color3f(0.0), mi.Color3f(0.0)]
+    if nsrc:
+        state.append(dr.alloc_local(mi.Color3f, nsrc, mi.Color3f(0.0)))
+    n = lights.n                     # width 1, opaque: the bound is a kernel input, not a literal
+
+    def body(i, diffuse, specular, *acc):
+        d_l = mi.Color3f(0.0)
+        s_l = mi.Color3f(0.0)
+        for e in points:
+            to_light, received, is_dir, position, direction = _received(lights, i, e.p, model, lit)
+            t = terms(e.n, to_light, e.to_viewer, exponent, model)
+            d_l += e.weight * t.diffuse * received
+            s_l += e.weight * t.specular * received
+        vis = mi.Bool(lit)
+        if model.shadows:
+            occluded = dr.select(is_dir, scene.ray_test(si.spawn_ray(-direction), lit & is_dir),
+                                 scene.ray_test(si.spawn_ray_to(position), lit & ~is_dir))
+            vis &= ~occluded
+        c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
+        c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
+        if acc:
+            buf = acc[0]
+            src = dr.gather(mi.UInt32, lights.source, i, lit)
+            buf[src] = buf[src] + (c_d + c_s)
+        return (i + 1, diffuse + c_d, specular + c_s, *acc)
+
+    out = dr.while_loop(tuple(state), lambda i, *_: i < n, body,
+                        labels=("i", "diffuse", "specular") + (("per_source",) if nsrc else ()),
+                        label="light_loop")
+    per = [out[3][k] for k in range(nsrc)] if nsrc else []
+    return LoopResult(diffuse=out[1], specular=out[2], per_source=per)
