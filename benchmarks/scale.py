@@ -343,7 +343,68 @@ def light_compile(cfg, cache: KernelCache) -> dict:
                 what=f"cold time (compile from scratch) of the local render with {cfg.compile_lights} point lights "
                      "over 4; target proposed here (a symbolic light loop makes the kernel independent of the "
                      "light count)")
+    out["light_loop"] = _light_loop_compile(cfg, cache, keep)
     return out
+
+
+def _stage(loaded, lights, use_loop: bool):
+    """The direct-light stage alone on the scene's primary hits (Phong shading, physical preset):
+    ``light_loop`` or the unrolled ``light_terms`` + visibility + Kd/Ks, as ``local_phong`` has it."""
+    from localshade.local.light_loop import light_loop, pack_lights
+    from localshade.local.shading import EvalPoint, light_terms
+    sensor = loaded.sensor
+    w, h = (int(x) for x in sensor.film().crop_size())
+    idx = dr.arange(mi.UInt32, w * h)
+    pos = mi.Point2f(mi.Float(idx % w) + 0.5, mi.Float(idx // w) + 0.5) / mi.ScalarPoint2f(w, h)
+    ray, _ = sensor.sample_ray(0.0, 0.5, pos, mi.Point2f(0.5))
+    si = loaded.scene.ray_intersect(ray)
+    lit = si.is_valid()
+    pts = [EvalPoint(mi.Float(1.0), si.p, si.sh_frame.n, -ray.d)]
+    kd, ks, n_exp = mi.Color3f(0.5, 0.3, 0.2), mi.Color3f(0.04), mi.Float(48.0)
+    dr.eval(si, lit, ray)
+    packed = pack_lights(lights) if use_loop else None
+
+    class _Desc:
+        pass
+    desc = _Desc()
+    desc.lights = lights
+
+    def run():
+        if use_loop:
+            r = light_loop(pts, MODEL, packed, n_exp, kd=kd, ks=ks, lit=lit)
+            d, s = r.diffuse, r.specular
+        else:
+            d, s = mi.Color3f(0.0), mi.Color3f(0.0)
+            for dl, sl in light_terms(pts, desc, n_exp, MODEL):
+                d += dr.select(lit, (1.0 / np.pi) * kd * dl, 0.0)
+                s += dr.select(lit, (1.0 / np.pi) * ks * sl, 0.0)
+        dr.eval(d, s)
+        return d, s
+    return run
+
+
+def _light_loop_compile(cfg, cache, benches) -> dict:
+    """Cold and warm time of the direct-light stage alone, 4 vs many lights, loop vs unrolled."""
+    from localshade.local.scene_import import import_scene
+    fns = {}
+    for b in benches:
+        loaded = load_scene(b.scene, spp=1)
+        lights = import_scene(loaded, MODEL).lights
+        for path in ("loop", "unrolled"):
+            fns[f"{path}_{len(lights)}"] = _stage(loaded, lights, path == "loop")
+    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    warm = interleaved(fns, cfg.warm_reps_slow)
+    a, b = cfg.compile_lights, 4
+    value = cold[f"loop_{a}"]["median_s"] / cold[f"loop_{b}"]["median_s"]
+    return entry(value, 1.5, "<=", "ratio",
+                 cold_ms={k: _ms(v["median_s"]) for k, v in cold.items()},
+                 compiled={k: v["kernels"]["compiled"] for k, v in cold.items()},
+                 backend_ms={k: v["kernels"]["backend_ms"] for k, v in cold.items()},
+                 warm_ms={k: _timing(v) for k, v in warm.items()},
+                 unrolled_ratio=cold[f"unrolled_{a}"]["median_s"] / cold[f"unrolled_{b}"]["median_s"],
+                 what=f"the direct-light stage alone on the primary hits (Phong, physical preset, no shadows): "
+                      f"cold time with {a} lights over {b}, localshade.local.light_loop (value) and the unrolled "
+                      "light_terms (unrolled_ratio)")
 
 
 # ---- 7. Dask: a study on 1 and 2 workers -------------------------------------------------------

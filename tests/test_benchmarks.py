@@ -14,7 +14,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 RATIO_KEYS = ("local_over_visibility_floor", "drjit_speedup_over_numpy", "direct_over_local_equal_spp",
-              "direct_over_local_converged", "peak_rss_mib_1080p")
+              "direct_over_local_converged", "peak_rss_mib_1080p",
+              "end_to_end_over_floor", "mi_render_over_floor", "reference_256_over_4_lights",
+              "cli_over_mitsuba_executable", "cold_compile_256_over_4_lights")
+RSS_KEYS = ("peak_rss_mib_1080p", "rss_1m_tris_over_mitsuba")      # child processes: off in-process
 
 
 def _check_schema(doc):
@@ -22,7 +25,7 @@ def _check_schema(doc):
     for key in ("cpu_model", "cores_logical", "variant", "versions"):
         assert key in doc["machine"], key
     assert set(RATIO_KEYS) <= set(doc["ratios"]), sorted(doc["ratios"])
-    for key in RATIO_KEYS:
+    for key in RATIO_KEYS + tuple(k for k in RSS_KEYS if k in doc["ratios"] and k not in RATIO_KEYS):
         e = doc["ratios"][key]
         assert isinstance(e["value"], float) and math.isfinite(e["value"]) and e["value"] > 0, (key, e["value"])
         assert e["op"] in ("<=", ">=") and isinstance(e["target"], float), (key, e)
@@ -43,6 +46,13 @@ def test_run_py_tiny_writes_json_and_table(tmp_path):
     assert doc["mode"] == "tiny"
     assert doc["machine"]["kernel_cache"]["private"] is True  # cold = compiled, in a temp cache
     assert "local_over_visibility_floor" in p.stdout and "PASS" in p.stdout + "FAIL"
+    assert "rss_1m_tris_over_mitsuba" in doc["ratios"]
+    # the one-pass reference is what auto renders for the benchmark's delta lights
+    assert doc["ratios"]["reference_256_over_4_lights"]["mode"] == "one_pass"
+    e = doc["ratios"]["cli_over_mitsuba_executable"]
+    assert e["channels"]["localshade"] == e["channels"]["mitsuba"], e["channels"]   # as many channels
+    assert doc["checks"]["exr_writers"]["winner"] in doc["checks"]["exr_writers"]["ms"]
+    assert "value" in doc["ratios"]["cold_compile_256_over_4_lights"]["light_loop"]
     assert not list(out.parent.glob(".latest.json.*")), "temporary file left behind"
 
 
@@ -52,7 +62,7 @@ def test_harness_functions_tiny(mi, tmp_path):
     from benchmarks import harness
     from benchmarks.modes import TINY
     doc = harness.run(replace(TINY, rss=False), ROOT)
-    assert "peak_rss_mib_1080p" not in doc["ratios"]
+    assert "peak_rss_mib_1080p" not in doc["ratios"] and "rss_1m_tris_over_mitsuba" not in doc["ratios"]
     doc["ratios"]["peak_rss_mib_1080p"] = {"value": 1.0, "target": 2048.0, "op": "<=", "pass": True, "unit": "MiB"}
     _check_schema(doc)
     assert doc["machine"]["kernel_cache"]["private"] is False   # never deletes ~/.drjit from tests
@@ -212,3 +222,25 @@ def test_scaling_curves_and_plot_tiny(mi, tmp_path):
     png = tmp_path / "scaling.png"
     scaling.plot(out, png, "test")
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_benchmark_runs_write_only_ignored_files():
+    """A benchmark run must not rewrite tracked files: its default outputs are git-ignored."""
+    paths = ["reports/bench/latest.json", "reports/bench/runs/quick.json", "reports/bench/runs/scaling.png"]
+    p = subprocess.run(["git", "check-ignore", *paths], cwd=ROOT, capture_output=True, text=True)
+    if p.returncode == 128:
+        import pytest
+        pytest.skip("not a git checkout")
+    assert sorted(p.stdout.split()) == sorted(paths), p.stdout
+
+
+def test_scene_xml_renders_as_the_dict(mi, tmp_path):
+    """The XML written for the mitsuba executable is the benchmark scene itself."""
+    from benchmarks.scene import build_scene, write_xml
+    b = build_scene(triangles=2_000, lights=3, resolution=(24, 24), spp=1)
+    xml = write_xml(b, str(tmp_path))
+    direct = mi.load_dict({"type": "direct"})
+    a = np.array(mi.render(mi.load_dict(b.scene), integrator=direct, spp=1, seed=3))
+    c = np.array(mi.render(mi.load_file(xml), integrator=direct, spp=1, seed=3))
+    assert float(a.max()) > 0
+    np.testing.assert_array_equal(a, c)

@@ -113,9 +113,13 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
             e = dr.gather(mi.EmitterPtr, emitters, i, smooth)
             ds, spec = e.sample_direction(si, mi.Point2f(0.5), smooth)
             live = smooth & (ds.pdf != 0.0) & dr.any(mi.Color3f(spec) != 0.0)
-            live &= ~scene.ray_test(si.spawn_ray_to(ds.p), live)
+            # BSDF first, so that no shadow ray is traced where the light contributes nothing
+            # anyway (below the horizon, outside a spot's cone): V·f·I is unchanged
             f = bsdf.eval(ctx, si, si.to_local(ds.d), live)
-            c = dr.select(live, mi.Color3f(spec * f), 0.0)
+            c = mi.Color3f(spec * f)
+            live &= dr.any(c != 0.0)
+            live &= ~scene.ray_test(si.spawn_ray_to(ds.p), live)
+            c = dr.select(live, c, 0.0)
             if buf is not None:
                 base = i * 3 * npix + pixel
                 for ch in range(3):      # one sample per pixel: a plain store, no atomic add
