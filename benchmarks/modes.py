@@ -40,17 +40,18 @@ class BenchConfig:
     check: bool = False
     # scale (benchmarks/scale.py)
     warm_reps_slow: int = 3           # warm rounds of the slower scale comparisons
+    scale_cold_reps: int = 1          # cold rounds of the scale comparisons (each compiles from scratch)
     ref_resolution: int = 256         # reference_256_over_4_lights
     ref_spp: int = 1
     ref_lights: int = 256
     ref_triangles: int = 20_000
     ref_audit_lights: tuple[int, ...] = (4,)    # per-emitter path timed once each ("before")
     cli_reps: int = 3                 # cli_over_mitsuba_executable rounds
-    exr_reps: int = 3
+    exr_reps: int = 2
     big: bool = True                  # rss_1m_tris_over_mitsuba and time vs floor
     big_triangles: int = 1_000_000
     big_resolutions: tuple[tuple[int, int], ...] = ((1920, 1080),)
-    big_reps: int = 3
+    big_reps: int = 2
     compile_resolution: int = 256     # cold_compile_256_over_4_lights
     compile_lights: int = 256
     dask: bool = False                # dask_2_over_1_workers
@@ -64,7 +65,7 @@ QUICK = BenchConfig(mode="quick")
 FULL = replace(QUICK, mode="full", warm_reps=15, cold_reps=5, e2e_reps=5, numpy_reps=5,
                conv_resolution=256, conv_ref_spp=16384, conv_max_spp=4096, conv_time_reps=5,
                sweep_values=5, scaling=True, scaling_reps=5, check=True,
-               warm_reps_slow=5, ref_audit_lights=(4, 256), cli_reps=5, exr_reps=5,
+               warm_reps_slow=5, scale_cold_reps=3, ref_audit_lights=(4, 256), cli_reps=5, exr_reps=5, big_reps=3,
                big_resolutions=((1920, 1080), (3840, 2160)), dask=True)
 
 TINY = replace(QUICK, mode="tiny", resolution=64, triangles=2_000, warm_reps=1, cold_reps=1, e2e_reps=1,

@@ -75,7 +75,7 @@ def reference_lights(cfg, cache: KernelCache) -> dict:
         keep.append(b)
         loaded[n] = load_scene(b.scene, spp=spp)
     fns = {f"{n}": (lambda l=loaded[n]: render_reference(None, loaded=l)) for n in counts}
-    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    cold = cold_interleaved(fns, cfg.scale_cold_reps, cache)
     warm = interleaved(fns, cfg.warm_reps_slow)
     a, b = str(counts[1]), str(counts[0])
     mode = json.loads(render_reference(None, loaded=loaded[counts[0]]).attributes["settings"])["mode"]
@@ -329,7 +329,7 @@ def light_compile(cfg, cache: KernelCache) -> dict:
         loaded = load_scene(b.scene, spp=1)
         local = local_integrator(loaded)
         fns[str(n)] = (lambda l=loaded, i=local: i.render_channels(l.scene, l.sensor, seed=0, spp=1))
-    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    cold = cold_interleaved(fns, cfg.scale_cold_reps, cache)
     warm = interleaved(fns, cfg.warm_reps_slow)
     a, b = str(cfg.compile_lights), "4"
     value = cold[a]["median_s"] / cold[b]["median_s"]
@@ -392,7 +392,7 @@ def _light_loop_compile(cfg, cache, benches) -> dict:
         lights = import_scene(loaded, MODEL).lights
         for path in ("loop", "unrolled"):
             fns[f"{path}_{len(lights)}"] = _stage(loaded, lights, path == "loop")
-    cold = cold_interleaved(fns, cfg.cold_reps, cache)
+    cold = cold_interleaved(fns, cfg.scale_cold_reps, cache)
     warm = interleaved(fns, cfg.warm_reps_slow)
     a, b = cfg.compile_lights, 4
     value = cold[f"loop_{a}"]["median_s"] / cold[f"loop_{b}"]["median_s"]
