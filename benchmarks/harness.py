@@ -188,7 +188,8 @@ def _detail(key: str, e: dict) -> str:
         c = e["cold"]["ms"]
         pl = ", ".join(f"{k}: {v:.2f} s" for k, v in e.get("per_light_cold_s", {}).items())
         return (f"{e['mode']}: " + " vs ".join(f"{k} lights {v:.0f} ms" for k, v in sorted(c.items(), key=lambda kv: -int(kv[0])))
-                + f" cold; warm {_fmt(e['warm']['ratio'])}x; per_light {pl}")
+                + f" cold; warm {_fmt(e['warm']['ratio'])}x; per_light {pl}"
+                + (f"; over per_light 4 {_fmt(e['over_per_light_4_cold'])}x" if "over_per_light_4_cold" in e else ""))
     if key == "cli_over_mitsuba_executable":
         return (f"localshade {e['localshade']['median_ms']:.0f} ms vs mitsuba {e['mitsuba']['median_ms']:.0f} ms, "
                 f"{e['channels']['localshade']}/{e['channels']['mitsuba']} channels")

@@ -91,7 +91,12 @@ def reference_lights(cfg, cache: KernelCache) -> dict:
         render_reference(None, loaded=l, mode="per_light")
         audit[str(n)] = round(time.perf_counter() - t0, 3)
     value = cold[a]["median_s"] / cold[b]["median_s"]
-    return entry(value, 3.0, "<=", "ratio",
+    extra = {}
+    if str(counts[0]) in audit:
+        extra["over_per_light_4_cold"] = cold[a]["median_s"] / audit[str(counts[0])]
+    if str(counts[1]) in audit:
+        extra["speedup_over_per_light_cold"] = audit[str(counts[1])] / cold[a]["median_s"]
+    return entry(value, 3.0, "<=", "ratio", **extra,
                  cold={"ratio": value, "kind": cache.kind, "ms": {k: _ms(v["median_s"]) for k, v in cold.items()},
                        "kernels": {k: v["kernels"] for k, v in cold.items()}},
                  warm={"ratio": median(warm[a]) / median(warm[b]), **{k: _timing(v) for k, v in warm.items()}},
@@ -99,7 +104,9 @@ def reference_lights(cfg, cache: KernelCache) -> dict:
                  resolution=f"{r}x{r}", spp=spp, triangles=keep[0].triangles,
                  what=f"render_reference (auto = {mode}) with {counts[1]} point lights over {counts[0]}, cold "
                       "(kernel compiled from scratch, as a reference is rendered once and then cached); "
-                      "per_light_cold_s: the per-emitter audit path (one render per emitter)")
+                      "per_light_cold_s: the per-emitter audit path (one render per emitter); "
+                      "over_per_light_4_cold: the 256-light one-pass reference over the 4-light reference as "
+                      "it was rendered before (per emitter)")
 
 
 # ---- 2. end to end and mi.render over the floor (numbers from visibility_floor) ---------------

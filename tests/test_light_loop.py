@@ -144,6 +144,8 @@ def test_new_light_set_compiles_nothing(mi):
     model = replace(config.PHYSICAL, shadows=True)
     scene = _scene(mi)
     si, lit, pts = _points(mi, scene, False)
+    # evaluated first: otherwise the first kernel also computes the hits (and stores them)
+    dr.eval(si, lit, pts[0].p, pts[0].n, pts[0].to_viewer)
     sets = [_lights(), _lights()[:3],
             [Light(f"q{i}", "point", (1.0, 1.0, 1.0), position=(math.cos(i), 2.0, math.sin(i)), source="q")
              for i in range(40)]]
