@@ -199,11 +199,12 @@ def _detail(key: str, e: dict) -> str:
         return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB, "
                 f"{e['triangles']:,} tris; {tv}")
     if key == "cold_compile_256_over_4_lights":
-        c = e["cold"]["ms"]
+        c = e["compile_ms"]
         ll = e.get("light_loop")
-        extra = f"; light_loop {_fmt(ll['value'])}x" if isinstance(ll, dict) and "value" in ll else ""
-        return (" vs ".join(f"{k} lights {v:.0f} ms" for k, v in sorted(c.items(), key=lambda kv: -int(kv[0])))
-                + f" cold ({e.get('path', '')[:10]}){extra}")
+        extra = (f"; light_loop stage {_fmt(ll['value'])}x (unrolled stage {_fmt(ll['unrolled_compile_ratio'])}x)"
+                 if isinstance(ll, dict) and "value" in ll else "")
+        return ("compile " + " vs ".join(f"{k} lights {v:.0f} ms" for k, v in sorted(c.items(), key=lambda kv: -int(kv[0])))
+                + f" ({e.get('path', '')[:10]}){extra}")
     if key == "dask_2_over_1_workers":
         s = e["seconds"]
         return f"2 workers {s['2']:.1f} s vs 1 worker {s['1']:.1f} s ({e['cells']} cells)"

@@ -339,17 +339,20 @@ def light_compile(cfg, cache: KernelCache) -> dict:
     cold = cold_interleaved(fns, cfg.scale_cold_reps, cache)
     warm = interleaved(fns, cfg.warm_reps_slow)
     a, b = str(cfg.compile_lights), "4"
-    value = cold[a]["median_s"] / cold[b]["median_s"]
+    comp = {k: _compile_ms(v["kernels"]) for k, v in cold.items()}
+    value = comp[a] / comp[b]
     out = entry(value, 1.5, "<=", "ratio",
-                cold={"ratio": value, "kind": cache.kind,
+                cold={"ratio": cold[a]["median_s"] / cold[b]["median_s"], "kind": cache.kind,
                       "ms": {k: _ms(v["median_s"]) for k, v in cold.items()},
                       "kernels": {k: v["kernels"] for k, v in cold.items()}},
+                compile_ms=comp,
                 warm={"ratio": median(warm[a]) / median(warm[b]), **{k: _timing(v) for k, v in warm.items()}},
                 path="integrator (lights unrolled into the kernel; localshade.local.light_loop not wired yet)",
                 resolution=f"{r}x{r}",
-                what=f"cold time (compile from scratch) of the local render with {cfg.compile_lights} point lights "
-                     "over 4; target proposed here (a symbolic light loop makes the kernel independent of the "
-                     "light count)")
+                what=f"compile time (LLVM backend + codegen, from dr.kernel_history, kernels compiled from "
+                     f"scratch) of the local render with {cfg.compile_lights} point lights over 4; cold.ratio: the "
+                     "whole cold render (compile + execution); target proposed here (a symbolic light loop "
+                     "makes the kernel independent of the light count)")
     out["light_loop"] = _light_loop_compile(cfg, cache, keep)
     return out
 
@@ -402,16 +405,26 @@ def _light_loop_compile(cfg, cache, benches) -> dict:
     cold = cold_interleaved(fns, cfg.scale_cold_reps, cache)
     warm = interleaved(fns, cfg.warm_reps_slow)
     a, b = cfg.compile_lights, 4
-    value = cold[f"loop_{a}"]["median_s"] / cold[f"loop_{b}"]["median_s"]
+    comp = {k: _compile_ms(v["kernels"]) for k, v in cold.items()}
+    value = comp[f"loop_{a}"] / comp[f"loop_{b}"]
     return entry(value, 1.5, "<=", "ratio",
+                 compile_ms=comp,
+                 unrolled_compile_ratio=comp[f"unrolled_{a}"] / comp[f"unrolled_{b}"],
+                 cold_wall_ratio=cold[f"loop_{a}"]["median_s"] / cold[f"loop_{b}"]["median_s"],
                  cold_ms={k: _ms(v["median_s"]) for k, v in cold.items()},
                  compiled={k: v["kernels"]["compiled"] for k, v in cold.items()},
                  backend_ms={k: v["kernels"]["backend_ms"] for k, v in cold.items()},
                  warm_ms={k: _timing(v) for k, v in warm.items()},
-                 unrolled_ratio=cold[f"unrolled_{a}"]["median_s"] / cold[f"unrolled_{b}"]["median_s"],
+                 unrolled_cold_wall_ratio=cold[f"unrolled_{a}"]["median_s"] / cold[f"unrolled_{b}"]["median_s"],
                  what=f"the direct-light stage alone on the primary hits (Phong, physical preset, no shadows): "
-                      f"cold time with {a} lights over {b}, localshade.local.light_loop (value) and the unrolled "
-                      "light_terms (unrolled_ratio)")
+                      f"compile time with {a} lights over {b}, localshade.local.light_loop (value) and the unrolled "
+                      "light_terms (unrolled_compile_ratio); cold_wall_ratio adds the execution, which grows "
+                      "with the light count by nature")
+
+
+def _compile_ms(k: dict) -> float:
+    """LLVM backend + codegen time of the kernels a cold call compiled (ms)."""
+    return float((k.get("backend_ms") or 0.0) + (k.get("codegen_ms") or 0.0))
 
 
 # ---- 7. Dask: a study on 1 and 2 workers -------------------------------------------------------
