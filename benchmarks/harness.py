@@ -196,7 +196,8 @@ def _detail(key: str, e: dict) -> str:
     if key == "rss_1m_tris_over_mitsuba":
         k = e["children"]
         tv = "; ".join(f"{r} {_fmt(t['ratio'])}x floor" for r, t in e.get("time_vs_floor", {}).items())
-        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB, "
+        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB (aov with 23 channels "
+                f"{k['mitsuba_aov_23']['vmhwm_mib']:.0f} MiB: {_fmt(e['over_mitsuba_same_channels'])}x), "
                 f"{e['triangles']:,} tris; {tv}")
     if key == "cold_compile_256_over_4_lights":
         c = e["compile_ms"]

@@ -46,8 +46,8 @@ class BenchConfig:
     ref_lights: int = 256
     ref_triangles: int = 20_000
     ref_audit_lights: tuple[int, ...] = (4,)    # per-emitter path timed once each ("before")
-    cli_reps: int = 3                 # cli_over_mitsuba_executable rounds
-    exr_reps: int = 2
+    cli_reps: int = 2                 # cli_over_mitsuba_executable rounds
+    exr_reps: int = 1
     big: bool = True                  # rss_1m_tris_over_mitsuba and time vs floor
     big_triangles: int = 1_000_000
     big_resolutions: tuple[tuple[int, int], ...] = ((1920, 1080),)

@@ -279,7 +279,8 @@ def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
     else:
         from localshade.local.render import render_frame
         loaded = load_scene(bench.scene, spp=1)
-        integ = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
+        aovs = "dd.y:depth" if renderer_name == "mitsuba_aov" else _aov_list(23 - 4)
+        integ = mi.load_dict({"type": "aov", "aovs": aovs})
         frame = render_frame(loaded, integ, channel_names=list(integ.aov_names()))
         channels = len(frame.channels)
     seconds = time.perf_counter() - t0
@@ -302,8 +303,9 @@ def big_mesh(cfg, cache: KernelCache) -> dict:
     w, h = cfg.big_resolutions[0]
     tri = cfg.big_triangles
     kids = {name: _child(["--big-child", f"{w}x{h}", "--triangles", str(tri), "--renderer", name])
-            for name in ("local", "mitsuba_aov")}
+            for name in ("local", "mitsuba_aov", "mitsuba_aov_23")}
     value = kids["local"]["vmhwm_mib"] / kids["mitsuba_aov"]["vmhwm_mib"]
+    same = kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_23"]["vmhwm_mib"]
     # time vs the floor, in this process, at each resolution
     times = {}
     for (rw, rh) in cfg.big_resolutions:
@@ -318,9 +320,11 @@ def big_mesh(cfg, cache: KernelCache) -> dict:
         local = loaded = b = None
         dr.flush_malloc_cache()
     return entry(value, 1.3, "<=", "ratio", children=kids, time_vs_floor=times, triangles=kids["local"]["triangles"],
+                 over_mitsuba_same_channels=same,
                  what=f"VmHWM of a child building the {tri:,}-triangle scene and rendering it at {w}x{h}, 1 spp: "
                       "render_local (every layer, into a Frame) over render_frame of Mitsuba's aov (depth) "
-                      "integrator; time_vs_floor: the local render (render_channels) over the aov floor, warm")
+                      "integrator; over_mitsuba_same_channels: over Mitsuba's aov writing as many channels (23); "
+                      "time_vs_floor: the local render (render_channels) over the aov floor, warm")
 
 
 # ---- 6. light count and the local kernel's compile time --------------------------------------
