@@ -5,9 +5,10 @@ Mitsuba's ``direct`` integrator picks *one* emitter per sample; the per-emitter 
 by rendering each emitter alone and summing — one render per emitter.  For delta emitters the
 emitter-sampling strategy of ``direct`` is deterministic for a given shading point (a delta
 emitter's ``sample_direction`` ignores its 2-D sample, and its MIS weight is 1), and the BSDF
-strategy can never hit a delta emitter, so the per-emitter sum is, per sample,
+strategy can never hit a delta emitter (nor can a camera ray: a delta-lit scene has no visible
+emitter), so the per-emitter sum is, per sample,
 
-.. math::  L = L_e(x, ω_o) + \\sum_{e} V(x, y_e)\\, f_s(x, ω_o, ω_e)\\, \\frac{I_e(-ω_e)}{\\lVert x - y_e\\rVert^2}
+.. math::  L = \\sum_{e} V(x, y_e)\\, f_s(x, ω_o, ω_e)\\, \\frac{I_e(-ω_e)}{\\lVert x - y_e\\rVert^2}
 
 with the emitter term exactly what ``Emitter::sample_direction`` returns (attenuation, spot
 falloff, the directional irradiance).  :class:`DeltaLightsIntegrator` evaluates that sum in one
@@ -15,8 +16,9 @@ kernel with Mitsuba's own parts only — ``scene.ray_intersect``, ``si.bsdf().ev
 ``emitter.sample_direction`` gathered from ``scene.emitters_dr()`` by index inside a symbolic
 ``dr.while_loop`` and ``scene.ray_test`` for visibility (``si.spawn_ray_to(ds.p)``, as
 ``Scene::sample_emitter_direction`` tests it) — none of localshade's shading code.  The kernel
-does not grow with the number of emitters (the loop is symbolic), so a 256-light reference costs
-far less than 256 renders.
+does not grow with the number of emitters (the loop is symbolic): one render instead of one per
+emitter.  The shadow ray is traced only where ``f_s · I_e`` is non-zero (it could not change the
+value elsewhere).
 
 AOVs: ``m2.R/G/B`` = :math:`\\sum_e L_e^2` (the per-light second moments, summed); each
 emitter's own image is summed per pixel into a device buffer by the loop (see
