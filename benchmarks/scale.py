@@ -466,6 +466,8 @@ def dask_workers(cfg) -> dict:
                                       host="127.0.0.1", dashboard_address=None) as cluster, \
                 distributed.Client(cluster) as client:
             client.run(lambda: __import__("localshade").init())     # workers start their runtime first
+            if workers == 1:     # untimed: compiles the kernels into the shared disk cache for both runs
+                run_study(study, tmp / "warmup", scheduler=client, report=False)
             t0 = time.perf_counter()
             run_study(study, tmp / f"out{workers}", scheduler=client, report=False)
             times[workers] = time.perf_counter() - t0
@@ -475,4 +477,5 @@ def dask_workers(cfg) -> dict:
                  cells=8, references=4, resolution=f"{cfg.dask_resolution}x{cfg.dask_resolution}", spp=cfg.dask_spp,
                  cores=len(os.sched_getaffinity(0)),
                  what="wall time of one study (8 cells, 4 references) on a Dask LocalCluster with 2 worker "
-                      "processes over 1 (1 thread each; workers already started and initialised)")
+                      "processes over 1 (1 thread each; workers already started and initialised; kernels compiled "
+                      "beforehand by an untimed run, so neither timed run compiles)")
