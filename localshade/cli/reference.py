@@ -17,8 +17,10 @@ def add_arguments(p):
     p.add_argument("--tessellate", type=int, default=0, metavar="N",
                    help="replace analytic spheres by N-segment meshes (as render --set tessellate=N), "
                         "0 or 3 … 4096 (default 0: off)")
-    p.add_argument("--mode", choices=("auto", "per_light", "joint"), default="auto",
-                   help="auto (default): each delta emitter alone, summed (deterministic); "
+    p.add_argument("--mode", choices=("auto", "one_pass", "per_light", "joint"), default="auto",
+                   help="auto (default): one_pass for several delta emitters, else Mitsuba's direct; "
+                        "one_pass: every delta emitter's direct contribution summed in one kernel; "
+                        "per_light: each emitter rendered alone and summed (the audit path); "
                         "joint: as Mitsuba would")
     add_strict(p)
 
