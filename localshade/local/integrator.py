@@ -83,6 +83,7 @@ import mitsuba as mi  # noqa: E402
 from localshade.local import config, film_bypass
 from localshade.local.config import LocalModel
 from localshade.local.description import LocalScene
+from localshade.local.light_loop import light_loop, pack_lights
 from localshade.local.shading import eval_points, light_terms, orient
 
 INV_PI = 1.0 / math.pi
@@ -162,6 +163,10 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         self._ks_textured = [(i, m.ks_texture) for i, m in enumerate(mats) if m.ks_texture is not None]
         self._n_textured = [(i, m.exponent_texture) for i, m in enumerate(mats) if m.exponent_texture is not None]
         self._sources = list(dict.fromkeys(l.source for l in d.lights))
+        # lights as data (one symbolic loop, no recompilation for a new light set), except for
+        # projector spots, whose textures are objects the unrolled stage evaluates light by light
+        self._packed = (pack_lights(d.lights, sources=self._sources)
+                        if d.lights and all(l.texture is None for l in d.lights) else None)
 
     def light_layers(self) -> list[str]:
         return [light_layer_name(s) for s in self._sources] if self.per_light and self.desc else []
@@ -229,10 +234,8 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
             flip = ~front & mat.two_sided
             points = orient(points, flip)
             ambient = self._ambient(mat, lit)
-            per_light = self._direct_lights(scene, si, points, mat, lit)
-            for _, c_d, c_s in per_light:
-                diffuse = diffuse + c_d
-                specular = specular + c_s
+            direct = self._direct_lights(scene, si, points, mat, lit)
+            diffuse, specular, per_light = direct.diffuse, direct.specular, direct.per_source
         L = ambient + diffuse + specular + emission
         aovs = self._aovs(si, hit, mat, flip, ambient, diffuse, specular, emission, per_light)
         # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
@@ -287,17 +290,28 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         return dr.select(lit, INV_PI * ka * ia, 0.0)
 
     # ---- Direct lights: each light's diffuse and specular radiance (unrolled) ----
-    def _direct_lights(self, scene, si, points, mat: "Surface", lit) -> list:
-        """Per light of ``desc.lights`` (in order): ``(source, diffuse, specular)``, the radiance
-        :math:`\\tfrac1π V_l K_d d_l` and :math:`\\tfrac1π V_l K_s s_l` (``mi.Color3f``), where
-        :math:`d_l, s_l` are :func:`~localshade.local.shading.light_terms` over the shading
-        ``points`` (already oriented) and :math:`V_l` the shadow test from ``si`` (1 without
-        ``shadows``); zero outside ``lit``.  ``source`` is the Mitsuba emitter's id (several
-        stand-in points of one area emitter share it).  The intensity → radiance factor 1/π is
+    def _direct_lights(self, scene, si, points, mat: "Surface", lit) -> "Direct":
+        r"""The direct terms of every light: the radiance sums :math:`\tfrac1π \sum_l V_l K_d d_l`
+        and :math:`\tfrac1π \sum_l V_l K_s s_l` (``mi.Color3f``), where :math:`d_l, s_l` are the
+        illumination terms over the shading ``points`` (already oriented) and :math:`V_l` the
+        shadow test from ``si`` (1 without ``shadows``), zero outside ``lit``; with ``per_light``,
+        also each Mitsuba emitter's diffuse + specular (several stand-in points of one area
+        emitter share it), in ``_sources`` order.  The intensity → radiance factor 1/π is
         ``docs/design.md`` §2.
+
+        Lights are data (:func:`~localshade.local.light_loop.light_loop`: one symbolic loop over
+        packed arrays, so the kernel and its compile time do not depend on the light count and a
+        new light set compiles nothing), except with projector spots, whose textures are objects:
+        then the lights are unrolled (:func:`~localshade.local.shading.light_terms`).  Both give the
+        same sums to float precision (``tests/test_light_loop.py``).
         """
+        if self._packed is not None:
+            r = light_loop(points, self.model, self._packed, mat.exponent, kd=mat.kd, ks=mat.ks, lit=lit,
+                           si=si, scene=scene, per_source=self.per_light)
+            return Direct(r.diffuse, r.specular, r.per_source)
         desc, model = self.desc, self.model
-        out = []
+        diffuse, specular = mi.Color3f(0.0), mi.Color3f(0.0)
+        per_source = {src: mi.Color3f(0.0) for src in self._sources} if self.per_light else {}
         terms = light_terms(points, desc, mat.exponent, model)
         for light, (d_l, s_l) in zip(desc.lights, terms):
             vis = mi.Bool(lit)
@@ -310,9 +324,12 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
                     if light.radius > 0.0:  # stop at the spherical emitter's surface
                         shadow_ray.maxt *= dr.maximum(1.0 - light.radius / dr.norm(target - si.p), 0.0)
                 vis &= ~scene.ray_test(shadow_ray, lit)
-            out.append((light.source, dr.select(vis, INV_PI * mat.kd * d_l, 0.0),
-                        dr.select(vis, INV_PI * mat.ks * s_l, 0.0)))
-        return out
+            c_d = dr.select(vis, INV_PI * mat.kd * d_l, 0.0)
+            c_s = dr.select(vis, INV_PI * mat.ks * s_l, 0.0)
+            diffuse, specular = diffuse + c_d, specular + c_s
+            if per_source:
+                per_source[light.source] = per_source[light.source] + c_d + c_s
+        return Direct(diffuse, specular, list(per_source.values()))
 
     # ---- AOVs: the layers of the EXR contract (docs/design.md §4), then one per light ----
     def _aovs(self, si, hit, mat: "Surface", flip, ambient, diffuse, specular, emission, per_light) -> list:
@@ -320,14 +337,20 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         aovs = [*ambient, *diffuse, *specular, *emission, *dr.select(hit, mat.kd, 0.0), *n_out,
                 *dr.select(hit, si.p, 0.0), dr.select(hit, si.t, 0.0),
                 dr.select(hit & ~mat.supported, 1.0, 0.0)]
-        if self.per_light:
-            for src in self._sources:
-                acc = mi.Color3f(0.0)
-                for s, c_d, c_s in per_light:
-                    if s == src:
-                        acc = acc + c_d + c_s
+        if self.per_light:   # one light_<id> layer per source, in _sources order (zero when unlit)
+            for acc in per_light or [mi.Color3f(0.0)] * len(self._sources):
                 aovs += [*acc]
         return aovs
+
+
+@dataclass
+class Direct:
+    """What the direct-lights stage returns: the diffuse and specular radiance sums over the lights,
+    and with ``per_light`` each source's diffuse + specular (``_sources`` order)."""
+
+    diffuse: mi.Color3f
+    specular: mi.Color3f
+    per_source: list
 
 
 @dataclass

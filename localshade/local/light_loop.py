@@ -72,6 +72,7 @@ class PackedLights:
     flap_count: mi.UInt32
     flaps: mi.Vector4f           # all planes (padded to two entries, like every array here)
     source: mi.UInt32            # index into ``sources``
+    radius: mi.Float             # spherical emitter's radius: shadow rays stop at its surface (0: none)
     sources: list                # unique light sources, in first-seen order (the AOV order)
 
 
@@ -100,13 +101,14 @@ def pack_lights(lights, sources: list | None = None) -> PackedLights:
         rows.append((KIND[l.kind], l.position, l.direction, l.intensity, l.attenuation is not None,
                      l.attenuation or (1.0, 0.0, 0.0), cutoff, math.cos(cutoff), math.cos(beam),
                      1.0 / (cutoff - beam) if linear else 0.0, linear, l.normal is not None,
-                     l.normal or (0.0, 0.0, 1.0), len(planes), len(l.flaps), sources.index(l.source)))
+                     l.normal or (0.0, 0.0, 1.0), len(planes), len(l.flaps), sources.index(l.source),
+                     float(getattr(l, "radius", 0.0) or 0.0)))
         planes += [tuple(float(x) for x in p) for p in l.flaps]
     # At least two entries in every array: Dr.Jit turns a gather from a 1-element array into a
     # broadcast, i.e. another kernel; padding keeps one kernel for every light set.
     while len(rows) < 2:
         rows.append((0, (0, 0, 0), (0, 0, -1), (0, 0, 0), False, (1, 0, 0), 0.0, 1.0, 1.0, 0.0, False, False,
-                     (0, 0, 1), 0, 0, 0))
+                     (0, 0, 1), 0, 0, 0, 0.0))
     while len(planes) < 2:
         planes.append((0.0, 0.0, 0.0, 1.0))
     cols = list(zip(*rows))
@@ -124,7 +126,7 @@ def pack_lights(lights, sources: list | None = None) -> PackedLights:
         linear=_opaque(mi.Bool, list(cols[10])), has_normal=_opaque(mi.Bool, list(cols[11])),
         normal=vec(mi.Vector3f, 12), flap_start=_opaque(mi.UInt32, list(cols[13])),
         flap_count=_opaque(mi.UInt32, list(cols[14])), flaps=_opaque(mi.Vector4f, pl),
-        source=_opaque(mi.UInt32, list(cols[15])), sources=sources)
+        source=_opaque(mi.UInt32, list(cols[15])), radius=_opaque(mi.Float, list(cols[16])), sources=sources)
 
 
 @dataclass
@@ -229,8 +231,12 @@ def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd,
             s_l += e.weight * t.specular * received
         vis = mi.Bool(lit)
         if model.shadows:
+            to_point = si.spawn_ray_to(position)
+            # stop at a spherical emitter's surface (a factor of exactly 1 where radius = 0)
+            radius = dr.gather(mi.Float, lights.radius, i, lit)
+            to_point.maxt *= dr.select(radius > 0.0, dr.maximum(1.0 - radius / dr.norm(position - si.p), 0.0), 1.0)
             occluded = dr.select(is_dir, scene.ray_test(si.spawn_ray(-direction), lit & is_dir),
-                                 scene.ray_test(si.spawn_ray_to(position), lit & ~is_dir))
+                                 scene.ray_test(to_point, lit & ~is_dir))
             vis &= ~occluded
         c_d = dr.select(vis, INV_PI * kd * d_l, 0.0)
         c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
@@ -242,6 +248,10 @@ def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd,
 
     out = dr.while_loop(tuple(state), lambda i, *_: i < n, body,
                         labels=("i", "diffuse", "specular") + (("per_source",) if nsrc else ()),
-                        label="light_loop")
+                        label="light_loop",
+                        # sum-style: each iteration adds terms that depend on the counter and the
+                        # loop's inputs only, so reverse-mode AD (localshade.fit) re-runs the loop
+                        # instead of storing its trajectory
+                        max_iterations=-1)
     per = [out[3][k] for k in range(nsrc)] if nsrc else []
     return LoopResult(diffuse=out[1], specular=out[2], per_source=per)
