@@ -192,8 +192,9 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references", "--missing-only")
     assert rc == 1
     assert sorted(renders) == [("spot_sun.xml", 0), ("spot_sun.xml", 1)]
-    assert "references updated (missing-only): 2 rendered and published, 2 kept" in out
-    assert "4 hits, 0 rendered" in out                           # the check used what was staged
+    assert "references updated (missing-only) in cache" in out
+    assert "2 rendered and published, 2 kept; the check read 4 from the cache" in out  # what was staged
+    assert "0 rendered" not in out                  # not "2 rendered" and then "0 rendered"
     after = _entries(cache)
     assert len(after) == 4
     assert all(after[k]["created_unix"] == m["created_unix"] for k, m in before.items())  # kept as is
@@ -201,7 +202,7 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references")
     assert rc == 1 and len(renders) == 4
-    assert "references updated (all): 4 rendered and published, 0 kept" in out
+    assert "4 rendered and published, 0 kept; the check read 4 from the cache" in out
     again = _entries(cache)
     assert set(again) == set(after)
     assert all(again[k]["created_unix"] > after[k]["created_unix"] for k in after)  # replaced
@@ -591,3 +592,87 @@ def test_reference_service_for_the_ladder_shares_check_entries(suite, cache, cap
     assert use.status == "hit" and renders == [] and frame.size == (32, 32)
     frame2, use2 = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, seed=7, cache=cache)
     assert use2.status == "rendered" and renders == [("diffuse_point.xml", 7)]
+
+
+# ---- suggested limits (issue 15 item 4) --------------------------------------------------------
+
+_LIMIT_LINE = r"^\s*(relmse|max_abs|psnr|mae|rmse|flip|pixels)\s*="
+
+
+def test_suggest_limits_diff_shows_only_limits_and_the_suggestion_passes(suite, cache, tmp_path, capsys):
+    import difflib
+    import re
+    out_toml = suite.parent / "suggested.toml"       # beside the suite: its scene paths stay valid
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--suggest-limits", out_toml, "--margin", "0.1")
+    print(out)
+    assert rc == 1                                   # textbook-spot fails its limits
+    assert "wrote suggested limits" in out and "changed case 'textbook-spot' fail.relmse: 0.01 ->" in out
+    old, new = suite.read_text().splitlines(), out_toml.read_text().splitlines()
+    diff = [l for l in difflib.unified_diff(old, new, lineterm="", n=0)
+            if l[:1] in "+-" and not l.startswith(("+++", "---"))]
+    print("\n".join(diff))
+    assert diff and all(re.match(_LIMIT_LINE, l[1:]) for l in diff), diff
+    # the measured textbook relMSE x 1.1 is the new limit (rounded up to 3 digits)
+    js = tmp_path / "first.json"
+    _check(capsys, suite, "--cache", cache, "--json", js)
+    rows = {(r["case"], r["kind"], r["name"]): r for c in json.loads(js.read_text())["cases"] for r in c["rows"]}
+    measured = rows[("textbook-spot", "fail", "relmse")]["value"]
+    limit = float(re.search(r"^relmse = ([^ #]+)", out_toml.read_text().split('"textbook-spot"')[1], re.M)[1])
+    print("measured", measured, "limit", limit)
+    assert measured * 1.1 <= limit <= measured * 1.1 * 1.01
+    rc, out, _ = _check(capsys, out_toml, "--cache", cache)
+    print(out)
+    assert rc == 0 and "-> PASS" in out
+
+
+def test_suggest_limits_keeps_errored_cases_and_checks_options_first(suite, cache, tmp_path, capsys, renders,
+                                                                      monkeypatch):
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--margin", "0.1")
+    assert rc == 2 and "--suggest-limits" in err and not renders
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--suggest-limits", tmp_path / "s.toml",
+                        "--noise-floor-factor", "0.5")
+    assert rc == 2 and ">= 1" in err and not renders and not (tmp_path / "s.toml").exists()
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--suggest-limits", tmp_path / "s.txt")
+    assert rc == 2 and ".toml" in err and not renders
+    real = service.render
+
+    def failing(request, loaded=None):
+        if request.scene.name == "spot_sun.xml":
+            raise RuntimeError("eval_1_grad(): not implemented!")
+        return real(request, loaded)
+
+    monkeypatch.setattr(service, "render", failing)
+    text = suite.read_text()
+    out_toml = tmp_path / "s.toml"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--suggest-limits", out_toml)
+    print(out)
+    assert rc == 2 and "kept    case 'textbook-spot': errored, limits kept" in out
+    assert "changed case 'exact-shadows' fail.relmse: 1e-06 ->" in out
+    new = out_toml.read_text()
+    assert new.split('"textbook-spot"')[1] == text.split('"textbook-spot"')[1]   # untouched
+
+
+def test_quiet_prints_only_the_result_and_ci_logs_get_one_line_per_case(suite, cache, capsys):
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--quiet")
+    assert rc == 1 and out.strip().splitlines() == [out.strip()] and out.strip().endswith("-> FAIL")
+    assert "exact-shadows" not in err
+    rc, out, err = _check(capsys, suite, "--cache", cache)       # capsys: stderr is not a terminal
+    lines = [l for l in err.splitlines() if l.startswith(("exact-shadows", "textbook-spot"))]
+    print(err)
+    import re
+    assert len(lines) == 2 and re.fullmatch(r"exact-shadows pass \d+\.\d\d s", lines[0])
+    assert re.fullmatch(r"textbook-spot fail \d+\.\d\d s", lines[1])
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--no-progress")
+    assert not any(l.startswith("exact-shadows") for l in err.splitlines())
+
+
+def test_demo_writes_everything_inside_its_out_folder(suite, cache, tmp_path, capsys):
+    """#11: ``demo --out DIR`` writes DIR/index.html and DIR/results.json, not DIR.json beside it;
+    its progress is one line per case in a log (#15 item 6)."""
+    out = tmp_path / "rep" / "demo"
+    rc, _, err = (main(["demo", "--suite", str(suite), "--out", str(out), "--cache", str(cache)]),
+                  *capsys.readouterr())
+    assert rc == 1
+    assert (out / "index.html").is_file() and json.loads((out / "results.json").read_text())["exit_code"] == 1
+    assert sorted(p.name for p in out.parent.iterdir()) == ["demo"]
+    assert any(l.startswith("textbook-spot fail ") for l in err.splitlines())

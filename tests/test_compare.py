@@ -354,3 +354,15 @@ def test_cli_subprocess_exit_codes(exrs, tmp_path):
     bad = subprocess.run(cmd + [str(exrs["ref"]), str(exrs["corrupt"])], capture_output=True, text=True,
                          env=env, cwd=REPO)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr and "corrupt.exr" in bad.stderr
+
+
+@pytest.mark.parametrize("spec, word", [("relmse=inf", "infinite"), ("psnr=-inf", "infinite"),
+                                        ("rmse=-0.1", "negative"), ("mae=nan", "NaN")])
+def test_cli_fail_limit_must_be_finite_and_non_negative(exrs, tmp_path, capsys, spec, word):
+    """#11: ``--fail relmse=inf`` would pass everything; negative and NaN limits nothing."""
+    js = tmp_path / "c.json"
+    rc = main(["compare", str(exrs["ref"]), str(exrs["test"]), "--fail", spec, "--json", str(js)])
+    err = capsys.readouterr().err
+    print(err)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and word in err and "Traceback" not in err
+    assert not js.exists()

@@ -224,3 +224,16 @@ def test_study_report(study_report):
     assert any(u.startswith("cells/") and u.endswith(".exr") for u in urls)   # linked in place
     assert any(u.startswith("references/") for u in urls)
     assert p.imgs >= 2 * 14 + 1        # per cell: 2 × 3 exposures, the stacked 2 × 3, 2 maps; a plot
+
+
+def test_cli_report_mismatched_sizes_exit_2_no_folder(tmp_path, capsys):
+    """#11: sizes that differ are refused in one line before any folder is written."""
+    write_exr(tmp_path / "r.exr", frame(0))
+    write_exr(tmp_path / "t.exr", frame(0, size=(8, 10)))
+    rc = main(["report", str(tmp_path / "r.exr"), str(tmp_path / "t.exr"), "--out", str(tmp_path / "rep")])
+    err = capsys.readouterr().err
+    print(err)
+    assert rc == 2 and len(err.strip().splitlines()) == 1 and "cannot be compared" in err
+    assert "Traceback" not in err
+    assert not (tmp_path / "rep").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]      # no staging left

@@ -100,3 +100,14 @@ def test_bad_input():
         suggest_limits("[[case]\n", [], label="s.toml")
     with pytest.raises(InputError, match="--margin"):
         suggest_limits(SUITE, [], margin=-1)
+
+
+def test_inline_pixel_rule_stays_valid_toml():
+    """A pixel rule written inline (``pixels = { … }``) gets its comment after the closing brace."""
+    text = '[[case]]\nname = "t"\nscene = "b.xml"\n[case.fail]\npixels = { abs = 0.01, rel = 0.05, fraction = 0.05 }\n'
+    rows = [Row("t", "fail", "pixels", 0.5295, 0.0)]
+    sug = suggest_limits(text, rows)
+    print(sug.text)
+    doc = tomllib.loads(sug.text)
+    assert doc["case"][0]["fail"]["pixels"] == {"abs": 0.01, "rel": 0.05, "fraction": 0.556}
+    assert "# suggested: measured 0.5295" in sug.text

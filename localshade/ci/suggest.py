@@ -160,7 +160,10 @@ def suggest_limits(suite_text: str, rows: Iterable[MeasuredRow], *, label: str =
                 continue
             old = rule.get("fraction")
             rule["fraction"] = new
-            rule["fraction"].comment(comment)
+            if isinstance(rule, tomlkit.items.InlineTable):   # a comment inside { } breaks the TOML
+                rule.comment(comment)
+            else:
+                rule["fraction"].comment(comment)
         else:
             old = limits.get(metric)
             limits[metric] = new

@@ -80,11 +80,19 @@ def format_table(result: CheckResult, *, show_images: bool = True) -> str:
             out.append(f"images   {c.name}: {what} {path}")
     s = result.cache_stats
     if result.updated is not None:
+        # one account of the references: the update rendered them, the check then read them (hits);
+        # not "N rendered" followed by "0 rendered"
         u = result.updated
-        out.append(f"references updated ({u['mode']}): {len(u['rendered'])} rendered and published, "
-                   f"{len(u['kept'])} kept")
-    out.append(f"cache {result.cache}: {s['hits']} hits, {s['rendered']} rendered, "
-               f"{s['corrupt']} corrupt entries re-rendered" + (f", {s['uncached']} uncached" if s["uncached"] else ""))
+        extra = [f"{s['rendered']} more rendered by the check"] if s["rendered"] else []
+        extra += [f"{s['corrupt']} corrupt entries re-rendered"] if s["corrupt"] else []
+        extra += [f"{s['uncached']} uncached"] if s["uncached"] else []
+        out.append(f"references updated ({u['mode']}) in cache {result.cache}: {len(u['rendered'])} rendered "
+                   f"and published, {len(u['kept'])} kept; the check read {s['hits']} from the cache"
+                   + "".join(f", {e}" for e in extra))
+    else:
+        out.append(f"cache {result.cache}: {s['hits']} hits, {s['rendered']} rendered, "
+                   f"{s['corrupt']} corrupt entries re-rendered"
+                   + (f", {s['uncached']} uncached" if s["uncached"] else ""))
     counts = (f"{len(result.cases)} case{'s' if len(result.cases) != 1 else ''}: "
               f"{sum(c.passed for c in result.cases)} passed, {len(result.failed)} failed, "
               f"{len(result.errors)} errors")

@@ -43,7 +43,20 @@ def add_arguments(p) -> None:
     p.add_argument("--images", metavar="DIR", default=None,
                    help="write local.exr, reference.exr and error.exr of each failing case (of every case "
                         "with --report) to DIR/<case>/")
-    p.add_argument("--no-progress", action="store_true", help="no per-case progress lines on stderr")
+    p.add_argument("--suggest-limits", metavar="OUT.toml", default=None,
+                   help="after the run, write the suite with every case's limits set from the measured "
+                        "values (measured x (1 + margin), never below factor x the noise floor; comments "
+                        "and order kept, so it diffs against SUITE) and print what changed; errored "
+                        "cases keep their limits")
+    p.add_argument("--margin", type=float, default=None, metavar="M",
+                   help="with --suggest-limits: relative margin over the measured value (default 0.05)")
+    p.add_argument("--noise-floor-factor", type=float, default=None, metavar="K",
+                   help="with --suggest-limits: a limit is never below K x the noise floor (default 1.25)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress on stderr (default: a bar on a terminal, else one line per finished "
+                        "case: NAME VERDICT SECONDS)")
+    p.add_argument("--quiet", "-q", action="store_true",
+                   help="print only the result: the summary line (and why cases errored); no table, no progress")
 
 
 def _report_module():
@@ -66,9 +79,11 @@ def run(args) -> int:
         raise InputError("--jobs", f"must be >= 1, got {args.jobs}")
     if args.missing_only and not args.update_references:
         raise InputError("--missing-only", "only makes sense with --update-references")
-    for o in (args.junit, args.json):
+    json_in_report = bool(args.json and args.report and _same_or_inside(Path(args.json).parent, Path(args.report)))
+    for o in (args.junit, None if json_in_report else args.json):
         if o:
             check_output(o, args.suite)
+    suggest = _suggest_options(args)
     if args.junit and args.json and Path(args.junit).resolve() == Path(args.json).resolve():
         raise InputError(args.json, "--junit and --json name the same file")
     report = None
@@ -89,29 +104,37 @@ def run(args) -> int:
                                           "(the report replaces its folder)")
     suite = load_suite(args.suite)
 
-    show = not args.no_progress and sys.stderr.isatty()
+    from localshade.ci.suite import select
+    from localshade.cli.progress import Progress
+    progress = Progress(len(select(suite, args.pattern or None).cases),
+                        enabled=not (args.no_progress or args.quiet))
 
     def on_case(res, done, total):
-        if show:
-            print(f"[{done}/{total}] {res.name}: {res.status} ({res.seconds:.1f} s)", file=sys.stderr)
+        progress.done(res.name, res.status, res.seconds)
 
     # The report takes the frames, masks and FLIP maps in memory (keep_frames): no scratch folder,
     # and the JUnit/JSON name only files that exist after the run (--images, the cache).
-    result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
-                       missing_only=args.missing_only, pattern=args.pattern or None,
-                       out_dir=args.images, images="all" if (report and args.images) else "failures",
-                       on_case=on_case, keep_frames=report is not None)
-    print(format_table(result))
+    with progress:
+        result = run_check(suite, cache=args.cache, jobs=args.jobs, update_references=args.update_references,
+                           missing_only=args.missing_only, pattern=args.pattern or None,
+                           out_dir=args.images, images="all" if (report and args.images) else "failures",
+                           on_case=on_case, keep_frames=report is not None)
+    table = format_table(result)
+    print(table.splitlines()[-1] if args.quiet else table)
     if args.junit:
         write_junit(result, args.junit)
-    if args.json:
+    if args.json and not json_in_report:
         write_json(result, args.json)
     if report is not None:
         report.write_check_report(result, args.report)
+    if json_in_report:               # after the report: its folder is replaced as a whole
+        write_json(result, args.json)
+    if suggest is not None:
+        _write_suggestion(result, suite, args, quiet=args.quiet, **suggest)
     for what, path in (("JUnit", args.junit), ("JSON", args.json), ("report", args.report)):
-        if path:
+        if path and not args.quiet:
             print(f"wrote {what} {path}")
-    for c in result.cases:
+    for c in ([] if args.quiet else result.cases):      # --quiet: they stay in the JSON/JUnit/report
         for d in c.departures:
             print(f"departure: {c.name}: {d}", file=sys.stderr)
     for c in result.errors:
@@ -122,3 +145,44 @@ def run(args) -> int:
 def _same_or_inside(a: Path, b: Path) -> bool:
     a, b = a.resolve(), b.resolve()
     return a == b or b in a.parents
+
+
+def _suggest_options(args) -> dict | None:
+    """Check ``--suggest-limits``/``--margin``/``--noise-floor-factor`` before anything renders."""
+    from localshade.ci.suggest import MARGIN, NOISE_FLOOR_FACTOR, suggest_limits
+    if args.suggest_limits is None:
+        for opt, v in (("--margin", args.margin), ("--noise-floor-factor", args.noise_floor_factor)):
+            if v is not None:
+                raise InputError(opt, "only makes sense with --suggest-limits OUT.toml")
+        return None
+    check_output(args.suggest_limits, args.suite, suffix=".toml")
+    for other in (args.junit, args.json):
+        if other and Path(other).resolve() == Path(args.suggest_limits).resolve():
+            raise InputError(args.suggest_limits, "--suggest-limits names the same file as --junit/--json")
+    opts = {"margin": MARGIN if args.margin is None else args.margin,
+            "floor_factor": NOISE_FLOOR_FACTOR if args.noise_floor_factor is None else args.noise_floor_factor}
+    try:
+        text = Path(args.suite).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(args.suite, f"cannot read the suite: {exc}") from None
+    suggest_limits(text, [], label=args.suite, **opts)      # validates margin, factor, TOML
+    return opts
+
+
+def _write_suggestion(result, suite, args, *, quiet: bool, margin: float, floor_factor: float) -> None:
+    """Write the suggested suite atomically and print what changed (and what was kept, why)."""
+    from localshade.ci.suggest import suggest_limits
+    from localshade.io.atomic import write_text
+    text = Path(suite.path).read_text(encoding="utf-8")
+    rows = [r for c in result.cases if c.status != "error" for r in c.rows]
+    sug = suggest_limits(text, rows, label=str(suite.path), errored=[c.name for c in result.errors],
+                         margin=margin, floor_factor=floor_factor)
+    write_text(args.suggest_limits, sug.text)
+    print(f"wrote suggested limits {args.suggest_limits} (margin {margin:g}, noise-floor factor "
+          f"{floor_factor:g}): {len(sug.changed)} limit(s) changed, {len(sug.kept)} kept"
+          + ("" if sug.changed else " — the suite is unchanged"))
+    if not quiet:
+        for line in sug.changed:
+            print(f"  changed {line}")
+        for line in sug.kept:
+            print(f"  kept    {line}")

@@ -86,8 +86,9 @@ def _parse_fail(specs: list[str], tol) -> list[tuple[str, str, float]]:
             limit = float(lim)
         except ValueError:
             raise InputError("--fail", f"limit '{lim}' in '{s}' is not a number") from None
-        if math.isnan(limit):
-            raise InputError("--fail", f"limit in '{s}' is NaN")
+        if not math.isfinite(limit) or limit < 0:
+            what = "NaN" if math.isnan(limit) else "infinite" if math.isinf(limit) else "negative"
+            raise InputError("--fail", f"limit in '{s}' is {what} (a limit is a finite number >= 0)")
         out.append((layer, metric, limit))
     return out
 

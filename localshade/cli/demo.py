@@ -1,4 +1,8 @@
-"""``localshade demo``: the main job — the default suite end to end, with its HTML report."""
+"""``localshade demo``: the main job — the default suite end to end, with its HTML report.
+
+Writes ``DIR/index.html`` (the report) and ``DIR/results.json`` (the check's JSON) into the one
+``--out DIR`` folder, nothing beside it.
+"""
 from __future__ import annotations
 
 from pathlib import Path
@@ -15,6 +19,9 @@ def add_arguments(p):
     p.add_argument("--suite", default=None, help=f"suite file (default: {DEFAULT_SUITE})")
     p.add_argument("--out", default="reports/demo", help="report folder (default: reports/demo)")
     p.add_argument("--cache", default=None, help="reference cache folder (default: LOCALSHADE_CACHE or ~/.cache)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress on stderr (default: a bar on a terminal, else one line per finished case)")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only the result (the summary line)")
 
 
 def _suite(arg) -> Path:
@@ -32,10 +39,12 @@ def run(args) -> int:
     out = Path(args.out)
     if not out.parent.is_dir():
         out.parent.mkdir(parents=True, exist_ok=True)
-    argv = ["check", str(suite), "--report", str(out), "--json", str(out.parent / f"{out.name}.json")]
+    # the JSON goes inside the report folder (written after the report: the folder is replaced)
+    argv = ["check", str(suite), "--report", str(out), "--json", str(out / "results.json")]
     if args.cache:
         argv += ["--cache", args.cache]
+    argv += ["--no-progress"] * args.no_progress + ["--quiet"] * args.quiet
     code = main(argv)
-    if code in (0, 1) and (out / "index.html").is_file():
+    if code in (0, 1) and (out / "index.html").is_file() and not args.quiet:
         print(f"\nopen the report: file://{(out / 'index.html').resolve()}")
     return code

@@ -26,6 +26,22 @@ def run(args) -> int:
             raise InputError(v, "no such EXR file")
         if v is not None and out.exists() and Path(v).resolve().is_relative_to(out.resolve()):
             raise InputError(v, f"{opt} lies inside the report folder {out}, which is replaced; copy it elsewhere")
+    _check_sizes(args.reference, args.test, args.noise_floor)
     index = write_case_report(args.reference, args.test, out, name=args.name, noise_floor=args.noise_floor)
     print(f"wrote {index}")
     return 0
+
+
+def _check_sizes(reference, test, noise_floor) -> None:
+    """Refuse, before any folder is written, a pair (or noise floor) whose image sizes differ."""
+    from localshade.errors import InputError
+    from localshade.io.exr import read_exr
+    ref = read_exr(reference)
+    size = ref.size
+    for v in (test, noise_floor):
+        if v is None:
+            continue
+        fr = read_exr(v)
+        if fr.size != size:
+            raise InputError(v, f"is {fr.size[0]}x{fr.size[1]} but the reference {reference} is "
+                                f"{size[0]}x{size[1]}: the images cannot be compared")
