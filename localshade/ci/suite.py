@@ -103,8 +103,7 @@ violated when more than the fraction ``F`` (0 ≤ F ≤ 1) of the (unmasked) pix
 ``|Δ| > A`` and ``|Δ|/|r| > R`` in some channel (the metric ``fail_fraction``).  ``fraction`` is
 required, ``abs`` and ``rel`` default to 0; ``pixels = false`` removes an inherited rule.
 
-Merging ``[defaults]``: a case's own value wins; ``fail``, ``warn`` (and their ``pixels``),
-``set`` and ``params`` merge key by key; every other key is replaced whole.
+Merging ``[defaults]``: a case's value wins; ``fail``, ``warn``, ``set``, ``params`` merge by key.
 
 Errors
 ------
