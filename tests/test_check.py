@@ -676,3 +676,32 @@ def test_demo_writes_everything_inside_its_out_folder(suite, cache, tmp_path, ca
     assert (out / "index.html").is_file() and json.loads((out / "results.json").read_text())["exit_code"] == 1
     assert sorted(p.name for p in out.parent.iterdir()) == ["demo"]
     assert any(l.startswith("textbook-spot fail ") for l in err.splitlines())
+
+
+def test_pytest_plugin_update_references_and_suggest_limits(pytester, cache, monkeypatch):
+    """#15 item 4 from pytest: --localshade-update-references renders the references again;
+    --localshade-suggest-limits writes a suite whose diff holds only limits and that passes."""
+    import difflib
+    import re
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    _plugin_dir(pytester)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-update-references",
+                                           "--localshade-suggest-limits", "suggested.toml")
+    result.assert_outcomes(passed=1, failed=1, warnings=2)
+    result.stdout.fnmatch_lines(["*localshade suggested limits*",
+                                 "wrote suggested limits *suggested.toml (from localshade_demo.toml): * changed, 0 kept",
+                                 "  changed case 'textbook-spot' fail.relmse: 0.01 -> *"])
+    assert len(_entries(cache)) == 4
+    created = {k: m["created_unix"] for k, m in _entries(cache).items()}
+    old = (pytester.path / "localshade_demo.toml").read_text().splitlines()
+    new = (pytester.path / "suggested.toml").read_text().splitlines()
+    diff = [l for l in difflib.unified_diff(old, new, lineterm="", n=0)
+            if l[:1] in "+-" and not l.startswith(("+++", "---"))]
+    assert diff and all(re.match(_LIMIT_LINE, l[1:]) for l in diff), diff
+    (pytester.path / "suggested.toml").rename(pytester.path / "localshade_demo.toml")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-update-references")
+    result.assert_outcomes(passed=2)
+    assert all(m["created_unix"] > created[k] for k, m in _entries(cache).items())     # rendered again
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-margin", "0.1")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--localshade-margin only makes sense with --localshade-suggest-limits*"])

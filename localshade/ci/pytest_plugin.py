@@ -37,6 +37,8 @@ DEFAULT_OUT = ".localshade-failures"
 _EXPLICIT = pytest.StashKey[list]()
 _SEEN = pytest.StashKey[set]()
 _WHY = pytest.StashKey[str]()
+_RESULTS = pytest.StashKey[dict]()      # suite path -> [CaseResult] of the cases that ran
+_SUGGESTED = pytest.StashKey[list]()    # lines for the terminal summary
 
 
 class LocalshadeWarning(UserWarning):
@@ -65,6 +67,17 @@ def pytest_addoption(parser):
                     help=f"where failing cases write local/reference/error EXRs (default: {DEFAULT_OUT})")
     group.addoption("--localshade-cache", default=None, metavar="DIR",
                     help="reference cache folder (default: $LOCALSHADE_CACHE or ~/.cache/localshade/references)")
+    group.addoption("--localshade-update-references", action="store_true",
+                    help="re-render each collected case's references (staged, published when both "
+                         "rendered), then run it (as `localshade check --update-references`)")
+    group.addoption("--localshade-suggest-limits", default=None, metavar="OUT.toml",
+                    help="after the run, write the suite with every run case's limits set from the "
+                         "measured values (as `localshade check --suggest-limits`); with several suite "
+                         "files, OUT-<suite stem>.toml each")
+    group.addoption("--localshade-margin", type=float, default=None, metavar="M",
+                    help="with --localshade-suggest-limits: margin over the measured value (default 0.05)")
+    group.addoption("--localshade-noise-floor-factor", type=float, default=None, metavar="K",
+                    help="with --localshade-suggest-limits: never below K x the noise floor (default 1.25)")
     parser.addini("localshade_suite", type="paths", default=[],
                   help="localshade suite files collected when pytest runs its testpaths")
     parser.addini("localshade_out", default="", help=f"folder for failing cases' EXRs (default {DEFAULT_OUT})")
@@ -81,6 +94,9 @@ def pytest_configure(config):
         explicit += [Path(os.path.abspath(p)) for p in config.getini("localshade_suite")]
     config.stash[_EXPLICIT] = list(dict.fromkeys(explicit))
     config.stash[_SEEN] = set()
+    config.stash[_RESULTS] = {}
+    config.stash[_SUGGESTED] = []
+    _check_suggest_options(config)
     config.stash[_WHY] = ("" if default_args or not config.getini("localshade_suite") else
                           "the ini option localshade_suite is not collected: positional arguments were given "
                           "(run pytest without them, or pass --localshade-suite PATH)")
@@ -182,9 +198,19 @@ class CaseItem(pytest.Item):
         # pytest *error* (JUnit <error>), as in ``localshade check``; a threshold failure a failure.
         from localshade.ci.check import run_case
         from localshade.ci.results import ERROR
+        from localshade.reference.cache import ReferenceCache
         out = _out_dir(self.config) / self.path.name.removesuffix(".toml")
-        res = run_case(self.case, cache=_cache_root(self.config), out_dir=out, images="failures")
+        cache = ReferenceCache(_cache_root(self.config))
+        if self.config.getoption("localshade_update_references"):
+            from localshade.ci.baselines import update_references
+            from localshade.errors import InputError
+            try:
+                update_references([self.case], cache, missing_only=False)
+            except InputError as exc:
+                raise CaseError(f"InputError: {exc}") from None
+        res = run_case(self.case, cache=cache, out_dir=out, images="failures")
         self.result = res
+        self.config.stash[_RESULTS].setdefault(Path(os.path.abspath(self.path)), []).append(res)
         self.user_properties.append(("localshade.status", res.status))
         if res.status == ERROR:
             raise CaseError(f"{res.error_type or 'InputError'}: {res.error}")
@@ -226,3 +252,67 @@ class CaseItem(pytest.Item):
 
     def reportinfo(self):
         return self.path, None, f"localshade case {self.case.name}"
+
+
+# ---- suggested limits -------------------------------------------------------------------------
+
+def _suggest_opts(config) -> dict:
+    from localshade.ci.suggest import MARGIN, NOISE_FLOOR_FACTOR
+    m, k = config.getoption("localshade_margin"), config.getoption("localshade_noise_floor_factor")
+    return {"margin": MARGIN if m is None else m, "floor_factor": NOISE_FLOOR_FACTOR if k is None else k}
+
+
+def _check_suggest_options(config) -> None:
+    """Refuse bad ``--localshade-suggest-limits`` options before anything runs (a usage error)."""
+    import math
+    out = config.getoption("localshade_suggest_limits", None)
+    if out is None:
+        for opt in ("localshade_margin", "localshade_noise_floor_factor"):
+            if config.getoption(opt, None) is not None:
+                raise pytest.UsageError(f"--{opt.replace('_', '-')} only makes sense with --localshade-suggest-limits")
+        return
+    if not str(out).endswith(".toml"):
+        raise pytest.UsageError(f"--localshade-suggest-limits {out}: must end in .toml")
+    o = _suggest_opts(config)
+    if not (math.isfinite(o["margin"]) and o["margin"] >= 0):
+        raise pytest.UsageError(f"--localshade-margin must be finite and >= 0, got {o['margin']}")
+    if not (math.isfinite(o["floor_factor"]) and o["floor_factor"] >= 1):
+        raise pytest.UsageError(f"--localshade-noise-floor-factor must be finite and >= 1, got {o['floor_factor']}")
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionfinish(session, exitstatus):
+    """Write the suggested suites (before the terminal summary, which lists what changed)."""
+    config = session.config
+    out = config.getoption("localshade_suggest_limits", None)
+    results = config.stash.get(_RESULTS, {})
+    if out is None or not results:
+        return
+    from localshade.ci.results import ERROR
+    from localshade.ci.suggest import suggest_limits
+    from localshade.errors import InputError
+    from localshade.io.atomic import write_text
+    base = Path(config.invocation_params.dir) / out
+    lines = config.stash[_SUGGESTED]
+    for suite, cases in results.items():
+        target = base if len(results) == 1 else base.with_name(f"{base.stem}-{suite.stem}.toml")
+        try:
+            sug = suggest_limits(suite.read_text(encoding="utf-8"),
+                                 [r for c in cases if c.status != ERROR for r in c.rows], label=str(suite),
+                                 errored=[c.name for c in cases if c.status == ERROR], **_suggest_opts(config))
+            write_text(target, sug.text)
+        except (InputError, OSError) as exc:
+            lines.append(f"localshade: suggested limits for {suite} not written: {exc}")
+            session.exitstatus = pytest.ExitCode.USAGE_ERROR if exitstatus == 0 else exitstatus
+            continue
+        lines.append(f"wrote suggested limits {target} (from {suite.name}): {len(sug.changed)} limit(s) "
+                     f"changed, {len(sug.kept)} kept")
+        lines += [f"  changed {x}" for x in sug.changed] + [f"  kept    {x}" for x in sug.kept]
+
+
+def pytest_terminal_summary(terminalreporter, exitstatus, config):
+    lines = config.stash.get(_SUGGESTED, [])
+    if lines:
+        terminalreporter.section("localshade suggested limits")
+        for line in lines:
+            terminalreporter.write_line(line)
