@@ -27,7 +27,7 @@ _WIDTH = 24
 class Progress:
     """``done(name, verdict, seconds)`` after each item; ``close()`` at the end (or ``with``)."""
 
-    def __init__(self, total: int, *, enabled: bool = True, stream=None, tty: bool | None = None,
+    def __init__(self, total: int = 0, *, enabled: bool = True, stream=None, tty: bool | None = None,
                  label: str = ""):
         self.total, self.count, self.label = total, 0, label
         self.stream = stream if stream is not None else sys.stderr
@@ -61,10 +61,14 @@ class Progress:
                     self.stream.write(self._bar(f"{self._last}  (next running {elapsed:.0f} s)"))
                     self.stream.flush()
 
-    def done(self, name: str, verdict: str, seconds: float) -> None:
-        """One item finished: a line (no terminal) or the bar redrawn (terminal)."""
+    def done(self, name: str, verdict: str, seconds: float, count: int | None = None,
+             total: int | None = None) -> None:
+        """One item finished: a line (no terminal) or the bar redrawn (terminal).  ``count`` and
+        ``total``, when given, replace the running count and the total (a study knows its total
+        only once it has looked at what is already done)."""
         with self._lock:
-            self.count += 1
+            self.count = self.count + 1 if count is None else count
+            self.total = self.total if total is None else total
             self._since = time.monotonic()
             if not self.enabled:
                 return

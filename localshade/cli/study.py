@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import argparse
 
-from localshade.cli.common import progress_enabled
+from localshade.cli.progress import Progress
 
 HELP = "run a parameter study (TOML grid of model settings × scene parameters × scenes) into a folder"
 
@@ -22,7 +22,10 @@ def add_arguments(p):
                    help="reference cache folder (default: DIR/references inside --out); give check's "
                         "cache to share references with `localshade check`")
     p.add_argument("--no-report", action="store_true", help="skip the HTML report (the plots are still written)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress on stderr (default: a bar on a terminal, else one line per finished "
+                        "reference/cell/ladder: NAME VERDICT SECONDS)")
+    p.add_argument("--quiet", "-q", action="store_true", help="print only the result (no progress, no file list)")
 
 
 def run(args) -> int:
@@ -35,11 +38,14 @@ def run(args) -> int:
     if args.scheduler is not None and args.jobs != 1:
         raise InputError("--jobs", "conflicts with --scheduler (the cluster decides the parallelism)")
     study = load_study(args.study)
-    res = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
-                    progress=progress_enabled(args), cache=args.cache,
-                    report=lambda r: write_study_outputs(r, html=not args.no_report))
+    with Progress(enabled=not (args.no_progress or args.quiet), label=f"{study.name} ") as progress:
+        res = run_study(study, args.out, jobs=args.jobs, scheduler=args.scheduler, resume=args.resume,
+                        progress=progress.done, cache=args.cache,
+                        report=lambda r: write_study_outputs(r, html=not args.no_report))
     print(f"study {study.name}: {len(res.cells)} cells ({res.rendered['cells']} rendered, {res.resumed} resumed), "
           f"{res.rendered['references']} reference(s) rendered")
+    if args.quiet:
+        return 0
     print(f"wrote {res.out / 'results.csv'}, {res.out / 'results.json'}, {len(res.plots)} plot(s)"
           + (f", {res.report}" if res.report else ""))
     return 0

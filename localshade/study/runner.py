@@ -70,9 +70,12 @@ def _ladder_specs(study: Study, cells: list[Cell], variant) -> list[dict]:
 
 
 def run_study(study: Study, out: str | os.PathLike, *, jobs: int = 1, scheduler=None, resume: bool = True,
-              progress: bool = False, cache: str | os.PathLike | None = None, report=None) -> StudyResult:
+              progress=False, cache: str | os.PathLike | None = None, report=None) -> StudyResult:
     """Run (or resume) ``study`` into the folder ``out``; return a :class:`StudyResult`.
 
+    ``progress``: True for a bar (tqdm), or a callable ``progress(name, verdict, seconds, done,
+    total)`` called once per finished task (reference, cell or ladder; verdict ``done`` or
+    ``failed``), e.g. the CLI's progress lines in a CI log.
     ``scheduler`` is a Dask scheduler address (``"tcp://host:8786"``) or a ``distributed.Client``;
     it is reached before anything is written.  ``cache``: the reference cache folder (None:
     ``out/references``).  ``resume=False`` recomputes every cell and reference.  ``report``: a
@@ -154,7 +157,17 @@ def _run(study: Study, out: Path, cells: list[Cell], jobs, client, resume, progr
     # ---- run ------------------------------------------------------------------------------------
     res.total = len(ref_specs) + len(pending) + len(pending_ladders)
     from tqdm import tqdm
-    bar = tqdm(total=res.total, desc=study.name, unit="render", disable=not progress or res.total == 0, leave=False)
+    bar = tqdm(total=res.total, desc=study.name, unit="render", leave=False,
+               disable=progress is not True or res.total == 0)
+    report_task = progress if callable(progress) else None
+    finished = [0]
+
+    def told(name: str, verdict: str, result) -> None:
+        finished[0] += 1
+        if report_task is not None:
+            sec = result.get("seconds") if isinstance(result, dict) else None
+            sec = sum(sec.values()) if isinstance(sec, dict) else sec
+            report_task(name, verdict, float(sec or 0.0), finished[0], res.total)
     cells_by_ref: dict[str, list[Cell]] = {}
     for c in pending:
         cells_by_ref.setdefault(c.reference_key, []).append(c)
@@ -164,17 +177,21 @@ def _run(study: Study, out: Path, cells: list[Cell], jobs, client, resume, progr
 
     def on_reference(key, result):
         res.rendered["references"] += 1
+        told(f"reference {need_refs[key].scene_label}", "done", result)
         return store.store_references(need_refs[key].request, result)
 
     def on_cell(c: Cell, result, refs):
         res.records[c.hash] = store.write_cell(study, c, result, refs or {})
         res.rendered["cells"] += 1
+        told(f"cell {c.label}", "done", result)
 
     def on_ladder(spec, result):
         res.ladders.append(store.write_ladder(spec, result))
         res.rendered["ladders"] += 1
+        told(f"ladder {spec['cell'].scene_label} {spec['shading']}", "done", result)
 
     def on_failure(what: str, h: str | None, exc: BaseException):
+        told(what, "failed", None)
         msg = str(exc).strip().splitlines()[0] if str(exc).strip() else "no message"
         if not isinstance(exc, InputError):
             msg = f"{type(exc).__name__}: {msg}"
