@@ -653,29 +653,30 @@ def test_suggest_limits_keeps_errored_cases_and_checks_options_first(suite, cach
 
 
 def test_quiet_prints_only_the_result_and_ci_logs_get_one_line_per_case(suite, cache, capsys):
+    import re
     rc, out, err = _check(capsys, suite, "--cache", cache, "--quiet")
     assert rc == 1 and out.strip().splitlines() == [out.strip()] and out.strip().endswith("-> FAIL")
     assert "exact-shadows" not in err
-    rc, out, err = _check(capsys, suite, "--cache", cache)       # capsys: stderr is not a terminal
-    lines = [l for l in err.splitlines() if l.startswith(("exact-shadows", "textbook-spot"))]
-    print(err)
-    import re
-    assert len(lines) == 2 and re.fullmatch(r"exact-shadows pass \d+\.\d\d s", lines[0])
-    assert re.fullmatch(r"textbook-spot fail \d+\.\d\d s", lines[1])
+    rc, out, err = _check(capsys, suite, "--cache", cache)       # capsys: stdout is not a terminal
+    progress = re.compile(r"(exact-shadows|textbook-spot) \w+ \d+\.\d\d s")
+    lines = [l for l in out.splitlines() if progress.fullmatch(l)]
+    assert [l.split()[:2] for l in lines] == [["exact-shadows", "pass"], ["textbook-spot", "fail"]]
+    assert out.index("textbook-spot fail") < out.index("suite ")     # the lines come before the table
+    assert not any(progress.fullmatch(l) for l in err.splitlines())  # stderr: one-line messages only
     rc, out, err = _check(capsys, suite, "--cache", cache, "--no-progress")
-    assert not any(l.startswith("exact-shadows") for l in err.splitlines())
+    assert not any(progress.fullmatch(l) for l in out.splitlines())
 
 
 def test_demo_writes_everything_inside_its_out_folder(suite, cache, tmp_path, capsys):
     """#11: ``demo --out DIR`` writes DIR/index.html and DIR/results.json, not DIR.json beside it;
     its progress is one line per case in a log (#15 item 6)."""
     out = tmp_path / "rep" / "demo"
-    rc, _, err = (main(["demo", "--suite", str(suite), "--out", str(out), "--cache", str(cache)]),
+    rc, log, _ = (main(["demo", "--suite", str(suite), "--out", str(out), "--cache", str(cache)]),
                   *capsys.readouterr())
     assert rc == 1
     assert (out / "index.html").is_file() and json.loads((out / "results.json").read_text())["exit_code"] == 1
     assert sorted(p.name for p in out.parent.iterdir()) == ["demo"]
-    assert any(l.startswith("textbook-spot fail ") for l in err.splitlines())
+    assert any(l.startswith("textbook-spot fail ") for l in log.splitlines())
 
 
 def test_pytest_plugin_update_references_and_suggest_limits(pytester, cache, monkeypatch):
@@ -705,3 +706,45 @@ def test_pytest_plugin_update_references_and_suggest_limits(pytester, cache, mon
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-margin", "0.1")
     assert result.ret == pytest.ExitCode.USAGE_ERROR
     result.stderr.fnmatch_lines(["*--localshade-margin only makes sense with --localshade-suggest-limits*"])
+
+
+def test_report_shows_settings_layers_violated_limits_and_error_by_object(suite, cache, tmp_path, capsys):
+    """#15 item 8: what produced a case, its local layers with a switch, which limit failed and by
+    how much, and the error by object from the local render's Cryptomatte mattes."""
+    import re
+    import numpy as np
+    from localshade.io import cryptomatte
+    from localshade.io.exr import read_exr
+    js, rep, imgs = tmp_path / "c.json", tmp_path / "rep", tmp_path / "imgs"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--report", rep, "--json", js, "--images", imgs)
+    assert rc == 1
+    html = (rep / "index.html").read_text()
+    tb = html[html.index('<section class="case" id="case-002"'):]
+    for key, value in (("model", "textbook"), ("spp", "4"), ("seed", "0"), ("resolution", "48x32"),
+                       ("reference integrator", "direct"), ("shadows", "False"), ("set", "none")):
+        assert re.search(rf"<th>{re.escape(key)}</th><td>{re.escape(value)}</td>", tb), key
+    for layer in ("beauty", "ambient", "diffuse", "specular", "light_spot", "light_sun"):
+        assert f'data-layer="{layer}"' in tb, layer
+    doc = json.loads(js.read_text())
+    case = next(c for c in doc["cases"] if c["name"] == "textbook-spot")
+    relmse = next(r for r in case["rows"] if r["name"] == "relmse" and r["kind"] == "fail")["value"]
+    head = html[:html.index('<section class="case"')]
+    expect = f"relmse {relmse:.4g} &gt; 0.01 ({relmse / 0.01:.3g}×)"
+    print(expect)
+    assert expect in head                               # the summary says which limit and by how much
+    # error by object, recomputed here from the written local.exr's mattes with numpy
+    objects = case["objects"]["objects"]
+    print(objects)
+    assert "Error by object" in tb and len(objects) >= 2
+    local = read_exr(imgs / "textbook-spot" / "local.exr")
+    ref = read_exr(imgs / "textbook-spot" / "reference.exr")
+    mattes = cryptomatte.decode(local, cryptomatte.OBJECT)
+    stack = np.stack([mattes[n] for n in mattes])
+    for name, o in objects.items():
+        i = list(mattes).index(name)
+        own = (np.argmax(stack, 0) == i) & (stack.max(0) >= 0.5)
+        mae = float(np.mean(np.abs(local.rgb[own].astype(np.float64) - ref.rgb[own])))
+        print(name, o["pixels"], int(own.sum()), o["mae"], mae)
+        assert o["pixels"] == int(own.sum()) and o["mae"] == pytest.approx(mae, rel=1e-5)
+    exact = next(c for c in doc["cases"] if c["name"] == "exact-shadows")["objects"]["objects"]
+    assert all(o["relmse"] is None or o["relmse"] < 1e-6 for o in exact.values())

@@ -374,13 +374,13 @@ def test_fit_axis_reports_mapped_and_fitted_side_by_side(tmp_path):
 
 
 def test_cli_study_progress_lines_in_a_log_and_quiet(tmp_path, capsys):
-    """#15 item 6: stderr not a terminal -> one ``NAME VERDICT SECONDS s`` line per finished task
+    """#15 item 6: stdout not a terminal -> one ``NAME VERDICT SECONDS s`` line per finished task
     (the references, then the 4 cells); ``--quiet`` -> only the result line."""
     import re
     out = tmp_path / "o"
     assert main(["study", str(TINY), "--out", str(out), "--no-report"]) == 0
     o, err = capsys.readouterr()
-    lines = err.strip().splitlines()
+    lines = o.strip().splitlines()
     cells = [l for l in lines if l.startswith("cell ")]
     assert len(cells) == 4 and all(re.fullmatch(r"cell .+ done \d+\.\d\d s", l) for l in cells)
     assert any(re.fullmatch(r"reference .+ done \d+\.\d\d s", l) for l in lines)

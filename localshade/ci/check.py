@@ -73,11 +73,28 @@ IMAGES = ("none", "failures", "all")
 _SUITE_KEYS = {"--resolution": "resolution", "--spp": "spp", "--seed": "seed", "--tessellate": "set"}
 
 
-def _render_local(case: Case, model, loaded):
+def _render_local(case: Case, model, loaded, *, for_report: bool = False):
+    """The local render; for a report also every ``light_<id>`` layer and the Cryptomatte mattes
+    (neither changes the beauty: the same samples, more outputs)."""
     from localshade.local.render import render_local
-    per_light = any(layer.startswith("light_") for layer in case.layers)
+    per_light = for_report or any(layer.startswith("light_") for layer in case.layers)
     return render_local(None, model, loaded=loaded, seed=case.seed, per_light=per_light,
-                        unsupported=case.unsupported)
+                        unsupported=case.unsupported, cryptomatte=for_report)
+
+
+def _settings(case: Case, model, loaded) -> dict:
+    """What produced a case's numbers (shown by the report, carried by the JSON)."""
+    w, h = (int(x) for x in loaded.resolution)
+    return {"model": case.model, "shading": model.shading, "specular": model.specular,
+            "shadows": bool(model.shadows), "spp": int(loaded.spp), "seed": case.seed,
+            "resolution": f"{w}x{h}", "params": dict(case.params), "set": dict(case.overrides),
+            "reference integrator": case.integrator, "layers": list(case.layers), "mask": list(case.mask)}
+
+
+def _objects(reference, local) -> dict | None:
+    """Error by object from the local render's Cryptomatte mattes (:mod:`localshade.measure.objects`)."""
+    from localshade.measure.objects import error_by_object
+    return jsonable(error_by_object(reference, local, local))
 
 
 def _single_light_layers(case: Case, loaded, local, *references) -> None:
@@ -169,7 +186,9 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
     ``out_dir`` with ``images`` ``"failures"`` (default) or ``"all"``: write ``local.exr`` (the
     current render with all its layers), ``reference.exr`` and ``error.exr`` (``error.Y``,
     ``rel.Y``, ``relmse.Y``, ``flip.Y``, ``excluded.Y``) into ``out_dir/<case folder>/``.
-    ``keep_frames``: keep the frames and the Comparison in :attr:`CaseResult.frames` (for a report).
+    ``keep_frames``: keep the frames and the Comparison in :attr:`CaseResult.frames` (for a report);
+    the local render then also has its ``light_<id>`` layers and Cryptomatte mattes, and
+    :attr:`CaseResult.objects` the error by object.
     Any exception but Ctrl-C is recorded: :class:`~localshade.errors.InputError` as bad input, any
     other with its class name and first line (its traceback in :attr:`CaseResult.traceback`, the
     JSON); a :class:`~localshade.errors.RuntimeSetupError` (no libLLVM, no variant) ends the run.
@@ -191,7 +210,8 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
             if exc.where in _SUITE_KEYS:      # the suite's value, not a command-line option
                 raise case.where.error(_SUITE_KEYS[exc.where], exc.problem) from None
             raise
-        local = _render_local(case, model, loaded)
+        res.settings = _settings(case, model, loaded)
+        local = _render_local(case, model, loaded, for_report=keep_frames)
         fp = scene_fingerprint(request.scene, request.param_dict)
         frames = []
         for role, req in (("reference", request), ("noise floor", request.noise())):
@@ -218,6 +238,10 @@ def run_case(case: Case, *, cache: ReferenceCache | str | os.PathLike | None = N
             res.ladder = _ladder(case, model, loaded, reference)
         if keep_frames:
             res.frames = {"reference": reference, "noise": noise, "local": local, "comparison": cmp}
+            try:
+                res.objects = _objects(reference, local)
+            except InputError as exc:
+                res.warnings.append(f"error by object not measured: {exc}")
         if out_dir is not None and (images == "all" or (images == "failures" and res.status == FAIL)):
             res.images = _write_images(Path(out_dir), case, reference, local, cmp, res.references[0].path)
     except InputError as exc:

@@ -104,6 +104,11 @@ class CaseResult:
     #: the traceback of an exception other than InputError (a bug, or Mitsuba refusing the scene)
     traceback: str | None = None
     frames: dict = field(default_factory=dict, repr=False, compare=False)
+    #: what produced the numbers: model, shading, specular, shadows, spp, seed, resolution, params,
+    #: set overrides, reference integrator, layers, mask
+    settings: dict = field(default_factory=dict)
+    #: error by object (:func:`localshade.measure.objects.error_by_object`) when a report is written
+    objects: dict | None = None
 
     @property
     def passed(self) -> bool:
@@ -145,7 +150,8 @@ class CaseResult:
     @property
     def info(self) -> dict:
         refs = ", ".join(f"{r.role} seed {r.seed}: {r.status}" for r in self.references)
-        return {"scene": self.scene, "seconds": f"{self.seconds:.2f}", "references": refs,
+        settings = {k: _setting_text(v) for k, v in self.settings.items()}
+        return {"scene": self.scene, **settings, "seconds": f"{self.seconds:.2f}", "references": refs,
                 **({"warnings": "; ".join(self.warnings)} if self.warnings else {}),
                 **({"departures": "; ".join(self.departures)} if self.departures else {}),
                 **({"vacuous": self.vacuous} if self.vacuous else {})}
@@ -159,7 +165,17 @@ class CaseResult:
             "rows": [r.to_dict() for r in self.rows],
             "references": [dataclasses.asdict(r) for r in self.references],
             "images": dict(self.images), "comparison": self.comparison,
+            "settings": dict(self.settings), "objects": self.objects,
         }
+
+
+def _setting_text(v) -> str:
+    """A setting as the report shows it: ``{}`` as "none", a mapping as ``k=v, …``."""
+    if isinstance(v, dict):
+        return ", ".join(f"{k}={x}" for k, x in v.items()) or "none"
+    if isinstance(v, (list, tuple)):
+        return ", ".join(map(str, v)) or "none"
+    return str(v)
 
 
 @dataclass

@@ -1,15 +1,14 @@
-"""Progress of ``check``, ``study`` and ``demo`` on stderr: a bar on a terminal, lines in a CI log.
+"""Progress of ``check``, ``study`` and ``demo``: a bar on a terminal, lines in a CI log.
 
-* **Not a terminal** (a CI log, a pipe): one line per finished case or cell,
+* **stdout not a terminal** (a CI log, a pipe): one line per finished case or cell on stdout,
   ``NAME VERDICT SECONDS s`` (e.g. ``exact-shadows pass 0.41 s``), flushed at once so the log
-  shows it while the run goes on.
-* **A terminal**: one bar line redrawn in place (``[###-----] 3/8 NAME VERDICT``); while one item
+  shows it while the run goes on, before the result table.  stderr keeps only the one-line
+  messages (``localshade: …``, ``departure: …``).
+* **A terminal**: one bar line on stderr, redrawn in place (``[###-----] 3/8 NAME VERDICT``); while one item
   takes longer than :data:`TICK_AFTER` seconds, the bar shows the elapsed time every
   :data:`TICK_EVERY` seconds, so a long render is never silent.
 * ``--quiet``: nothing (only the result: the table, the exit status); ``--no-progress`` the same
   for progress only.
-
-stdout keeps the result alone (the table a script may parse).
 """
 from __future__ import annotations
 
@@ -30,9 +29,13 @@ class Progress:
     def __init__(self, total: int = 0, *, enabled: bool = True, stream=None, tty: bool | None = None,
                  label: str = ""):
         self.total, self.count, self.label = total, 0, label
-        self.stream = stream if stream is not None else sys.stderr
+        if tty is None:
+            tty = sys.stdout.isatty() if stream is None else bool(getattr(stream, "isatty", lambda: False)())
+        self.tty = tty
+        # the log lines go with the result (stdout: what a CI log shows in order); the bar to the
+        # terminal's stderr; stderr stays one line per error either way
+        self.stream = stream if stream is not None else (sys.stderr if tty else sys.stdout)
         self.enabled = enabled
-        self.tty = (hasattr(self.stream, "isatty") and self.stream.isatty()) if tty is None else tty
         self._since = time.monotonic()
         self._last = ""
         self._lock = threading.Lock()

@@ -18,8 +18,10 @@ from localshade.io.jsonio import number
 from localshade.report.folders import Assets
 from localshade.report.format import _e, _fmt, _kv_table, _status_badge
 from localshade.report.images import images_html
+from localshade.report.layers import layers_html, objects_html
 
-__all__ = ["CaseRecord", "case_section", "summary_table", "page", "as_comparison_dict", "ladder_table"]
+__all__ = ["CaseRecord", "case_section", "summary_table", "violated_limits", "page", "as_comparison_dict",
+           "ladder_table"]
 
 
 @dataclass
@@ -64,6 +66,8 @@ class CaseRecord:
     compared : Comparison, optional
         The in-memory :class:`~localshade.measure.compare.Comparison` (its mask and FLIP map are
         drawn as they are, not recomputed); preferred over ``comparison``.
+    objects : dict, optional
+        Error by object (:func:`localshade.measure.objects.error_by_object`), shown as a table.
     """
 
     name: str
@@ -79,6 +83,7 @@ class CaseRecord:
     error: str | None = None
     departures: list = field(default_factory=list)
     compared: Any = None
+    objects: dict | None = None
 
 
 def _get(rec, key, default=None):
@@ -149,11 +154,18 @@ button.on{background:#2c3e50;color:#fff;border-color:#2c3e50}
 #broken{display:none;background:var(--bad);color:#fff;padding:6px 10px;margin:8px 0}
 .error{background:#fdecea;border:1px solid var(--bad);padding:8px;white-space:pre-wrap}
 a{color:#1f5fa8}
+[hidden]{display:none!important}
 """
 
 JS = """
 (function(){
   function setExp(c,e){c.dataset.exp=e;c.querySelectorAll('button[data-exp]').forEach(function(b){b.classList.toggle('on',b.dataset.exp===e);});}
+  document.querySelectorAll('.layers').forEach(function(l){
+    l.querySelectorAll('button[data-layer]').forEach(function(b){b.addEventListener('click',function(){
+      l.querySelectorAll('button[data-layer]').forEach(function(x){x.classList.toggle('on',x===b);});
+      l.querySelectorAll('div.layer').forEach(function(d){d.hidden=d.dataset.layer!==b.dataset.layer;});
+    });});
+  });
   document.querySelectorAll('section.case').forEach(function(c){
     c.querySelectorAll('button[data-exp]').forEach(function(b){b.addEventListener('click',function(){setExp(c,b.dataset.exp);});});
     var s=c.querySelector('input.mix'),st=c.querySelector('.stack'),lab=c.querySelector('.mixlabel');
@@ -358,6 +370,7 @@ def case_section(rec, index: int, assets: Assets, *, rel_dir: str | None = None)
                                                                      or isinstance(nf_in, Mapping)):
                 cmp["noise_floor"] = as_comparison_dict(nf_in)
             parts.append(images_html(ref, loc, cmp, cmp_obj, assets, rel_dir))
+            parts.append(layers_html(ref, loc, assets, rel_dir, mask=getattr(cmp_obj, "included", None)))
             links = [_exr_link(assets, loc, loc_path, f"{rel_dir}/local.exr", "local.exr"),
                      _exr_link(assets, ref, ref_path, f"{rel_dir}/reference.exr", "reference.exr")]
             if nf_frame is not None:
@@ -365,6 +378,7 @@ def case_section(rec, index: int, assets: Assets, *, rel_dir: str | None = None)
                                        "noise-floor reference.exr"))
             parts.append(f'<p class="small">EXR: {" · ".join(links)}</p>')
             parts.append("<h3>Metrics</h3>" + _metric_table(cmp))
+            parts.append(objects_html(_get(rec, "objects")))
         except (InputError, ValueError) as exc:
             parts.append(f'<div class="error">cannot compare: {_e(exc)}</div>')
     elif cmp_in is not None:
@@ -379,10 +393,35 @@ def case_section(rec, index: int, assets: Assets, *, rel_dir: str | None = None)
     return "\n".join(p for p in parts if p)
 
 
+def violated_limits(verdicts) -> list[str]:
+    """``relmse 0.657 > 0.01 (65.7×)``, ``psnr 31.2 < 40 (8.8 dB short) (warn)``: each violated
+    limit with its value and by how much (× the limit for maxima, dB short for PSNR)."""
+    out = []
+    for v in verdicts or []:
+        v = _plain(v)
+        st = str(v.get("status", "")).lower()
+        if st not in ("fail", "warn"):
+            continue
+        name = str(v.get("metric", "?"))
+        layer = v.get("layer")
+        name = name if layer in (None, "", "beauty") else f"{layer}.{name}"
+        val, lim = number(v.get("value")), number(v.get("limit"))
+        higher = v.get("op") == ">="
+        by = ""
+        if math.isfinite(val) and math.isfinite(lim):
+            if higher:
+                by = f" ({_fmt(lim - val)} dB short)" if name.endswith("psnr") else f" ({_fmt(lim - val)} short)"
+            elif lim > 0:
+                by = f" ({val / lim:.3g}×)"
+        kind = " (warn)" if v.get("kind") == "warn" or st == "warn" else ""
+        out.append(f"{name} {_fmt(v.get('value'))} {'<' if higher else '>'} {_fmt(v.get('limit'))}{by}{kind}")
+    return out
+
+
 def summary_table(cases: Sequence, cmps: Sequence[dict | None]) -> str:
     keys = ("relmse", "rmse", "psnr", "flip")
     head = "<tr><th>case</th><th>status</th>" + "".join(f"<th>{_e(k)}</th>" for k in keys) + \
-           "<th>relMSE noise floor</th></tr>"
+           "<th>relMSE noise floor</th><th>violated limits (by how much)</th></tr>"
     rows = []
     for i, (rec, cmp) in enumerate(zip(cases, cmps), 1):
         st = _get(rec, "status") or ""
@@ -391,5 +430,6 @@ def summary_table(cases: Sequence, cmps: Sequence[dict | None]) -> str:
         rows.append(f'<tr><td><a href="#case-{i:03d}">{_e(_get(rec, "name", f"case {i}"))}</a></td>'
                     f'<td class="{_e(str(st).lower())}">{_e(st)}</td>'
                     + "".join(f'<td class="n">{_e(_fmt(m.get(k)))}</td>' for k in keys)
-                    + f'<td class="n">{_e(_fmt(nf.get("relmse")))}</td></tr>')
+                    + f'<td class="n">{_e(_fmt(nf.get("relmse")))}</td>'
+                    + f'<td>{"<br>".join(_e(x) for x in violated_limits(_get(rec, "verdicts"))) or "—"}</td></tr>')
     return f'<table class="summary">{head}{"".join(rows)}</table>'
