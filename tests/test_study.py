@@ -387,3 +387,18 @@ def test_cli_study_progress_lines_in_a_log_and_quiet(tmp_path, capsys):
     assert main(["study", str(TINY), "--out", str(out), "--no-report", "--quiet", "--no-resume"]) == 0
     o, err = capsys.readouterr()
     assert err == "" and len(o.strip().splitlines()) == 1 and "4 rendered" in o
+
+
+def test_study_page_lists_fixed_set_and_no_preset_when_model_is_an_axis(tmp_path):
+    """#15 item 8: the page lists the fixed ``[set]`` values and, with ``model`` a grid axis,
+    says so instead of showing the default preset ("physical")."""
+    import re
+    st = write_study(tmp_path, BASE.replace("spp = 4", "spp = 1").replace("16x16", "8x8")
+                     + '[set]\nspecular_cosine = false\n[grid]\nmodel = ["textbook", "physical"]\n')
+    res = runner.run_study(grid.load_study(st), tmp_path / "out", report=write_study_outputs)
+    html = (tmp_path / "out" / "index.html").read_text()
+    head = html[:html.index("<h2>")]
+    print(re.findall(r"<tr><th>[^<]+</th><td>[^<]*</td></tr>", head))
+    assert "<th>fixed [set]</th><td>specular_cosine = false</td>" in head
+    assert "<th>preset</th><td>grid axis</td>" in head and "<td>physical</td>" not in head
+    assert len(res.cells) == 2
