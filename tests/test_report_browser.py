@@ -76,7 +76,7 @@ def check_page(index: Path, tmp: Path, shot: Path, *, height: int = 1700) -> str
 
 
 @pytest.fixture(scope="module")
-def check_report(tmp_path_factory):
+def check_report(tmp_path_factory, mi):
     """A check-style report of two real 32×32 renders of the tiny scene, one with its ladder."""
     from localshade.measure.compare import compare_frames
     from localshade.local.config import PHYSICAL, TEXTBOOK
