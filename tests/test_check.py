@@ -192,8 +192,9 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references", "--missing-only")
     assert rc == 1
     assert sorted(renders) == [("spot_sun.xml", 0), ("spot_sun.xml", 1)]
-    assert "references updated (missing-only): 2 rendered and published, 2 kept" in out
-    assert "4 hits, 0 rendered" in out                           # the check used what was staged
+    assert "references updated (missing-only) in cache" in out
+    assert "2 rendered and published, 2 kept; the check read 4 from the cache" in out  # what was staged
+    assert "0 rendered" not in out                  # not "2 rendered" and then "0 rendered"
     after = _entries(cache)
     assert len(after) == 4
     assert all(after[k]["created_unix"] == m["created_unix"] for k, m in before.items())  # kept as is
@@ -201,7 +202,7 @@ def test_update_references_missing_only_then_all(suite, cache, capsys, renders):
     renders.clear()
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--update-references")
     assert rc == 1 and len(renders) == 4
-    assert "references updated (all): 4 rendered and published, 0 kept" in out
+    assert "4 rendered and published, 0 kept; the check read 4 from the cache" in out
     again = _entries(cache)
     assert set(again) == set(after)
     assert all(again[k]["created_unix"] > after[k]["created_unix"] for k in after)  # replaced
@@ -591,3 +592,159 @@ def test_reference_service_for_the_ladder_shares_check_entries(suite, cache, cap
     assert use.status == "hit" and renders == [] and frame.size == (32, 32)
     frame2, use2 = service.reference_frame(suite.parent / "diffuse_point.xml", spp=4, seed=7, cache=cache)
     assert use2.status == "rendered" and renders == [("diffuse_point.xml", 7)]
+
+
+# ---- suggested limits (issue 15 item 4) --------------------------------------------------------
+
+_LIMIT_LINE = r"^\s*(relmse|max_abs|psnr|mae|rmse|flip|pixels)\s*="
+
+
+def test_suggest_limits_diff_shows_only_limits_and_the_suggestion_passes(suite, cache, tmp_path, capsys):
+    import difflib
+    import re
+    out_toml = suite.parent / "suggested.toml"       # beside the suite: its scene paths stay valid
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--suggest-limits", out_toml, "--margin", "0.1")
+    print(out)
+    assert rc == 1                                   # textbook-spot fails its limits
+    assert "wrote suggested limits" in out and "changed case 'textbook-spot' fail.relmse: 0.01 ->" in out
+    old, new = suite.read_text().splitlines(), out_toml.read_text().splitlines()
+    diff = [l for l in difflib.unified_diff(old, new, lineterm="", n=0)
+            if l[:1] in "+-" and not l.startswith(("+++", "---"))]
+    print("\n".join(diff))
+    assert diff and all(re.match(_LIMIT_LINE, l[1:]) for l in diff), diff
+    # the measured textbook relMSE x 1.1 is the new limit (rounded up to 3 digits)
+    js = tmp_path / "first.json"
+    _check(capsys, suite, "--cache", cache, "--json", js)
+    rows = {(r["case"], r["kind"], r["name"]): r for c in json.loads(js.read_text())["cases"] for r in c["rows"]}
+    measured = rows[("textbook-spot", "fail", "relmse")]["value"]
+    limit = float(re.search(r"^relmse = ([^ #]+)", out_toml.read_text().split('"textbook-spot"')[1], re.M)[1])
+    print("measured", measured, "limit", limit)
+    assert measured * 1.1 <= limit <= measured * 1.1 * 1.01
+    rc, out, _ = _check(capsys, out_toml, "--cache", cache)
+    print(out)
+    assert rc == 0 and "-> PASS" in out
+
+
+def test_suggest_limits_keeps_errored_cases_and_checks_options_first(suite, cache, tmp_path, capsys, renders,
+                                                                      monkeypatch):
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--margin", "0.1")
+    assert rc == 2 and "--suggest-limits" in err and not renders
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--suggest-limits", tmp_path / "s.toml",
+                        "--noise-floor-factor", "0.5")
+    assert rc == 2 and ">= 1" in err and not renders and not (tmp_path / "s.toml").exists()
+    rc, _, err = _check(capsys, suite, "--cache", cache, "--suggest-limits", tmp_path / "s.txt")
+    assert rc == 2 and ".toml" in err and not renders
+    real = service.render
+
+    def failing(request, loaded=None):
+        if request.scene.name == "spot_sun.xml":
+            raise RuntimeError("eval_1_grad(): not implemented!")
+        return real(request, loaded)
+
+    monkeypatch.setattr(service, "render", failing)
+    text = suite.read_text()
+    out_toml = tmp_path / "s.toml"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--suggest-limits", out_toml)
+    print(out)
+    assert rc == 2 and "kept    case 'textbook-spot': errored, limits kept" in out
+    assert "changed case 'exact-shadows' fail.relmse: 1e-06 ->" in out
+    new = out_toml.read_text()
+    assert new.split('"textbook-spot"')[1] == text.split('"textbook-spot"')[1]   # untouched
+
+
+def test_quiet_prints_only_the_result_and_ci_logs_get_one_line_per_case(suite, cache, capsys):
+    import re
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--quiet")
+    assert rc == 1 and out.strip().splitlines() == [out.strip()] and out.strip().endswith("-> FAIL")
+    assert "exact-shadows" not in err
+    rc, out, err = _check(capsys, suite, "--cache", cache)       # capsys: stdout is not a terminal
+    progress = re.compile(r"(exact-shadows|textbook-spot) \w+ \d+\.\d\d s")
+    lines = [l for l in out.splitlines() if progress.fullmatch(l)]
+    assert [l.split()[:2] for l in lines] == [["exact-shadows", "pass"], ["textbook-spot", "fail"]]
+    assert out.index("textbook-spot fail") < out.index("suite ")     # the lines come before the table
+    assert not any(progress.fullmatch(l) for l in err.splitlines())  # stderr: one-line messages only
+    rc, out, err = _check(capsys, suite, "--cache", cache, "--no-progress")
+    assert not any(progress.fullmatch(l) for l in out.splitlines())
+
+
+def test_demo_writes_everything_inside_its_out_folder(suite, cache, tmp_path, capsys):
+    """#11: ``demo --out DIR`` writes DIR/index.html and DIR/results.json, not DIR.json beside it;
+    its progress is one line per case in a log (#15 item 6)."""
+    out = tmp_path / "rep" / "demo"
+    rc, log, _ = (main(["demo", "--suite", str(suite), "--out", str(out), "--cache", str(cache)]),
+                  *capsys.readouterr())
+    assert rc == 1
+    assert (out / "index.html").is_file() and json.loads((out / "results.json").read_text())["exit_code"] == 1
+    assert sorted(p.name for p in out.parent.iterdir()) == ["demo"]
+    assert any(l.startswith("textbook-spot fail ") for l in log.splitlines())
+
+
+def test_pytest_plugin_update_references_and_suggest_limits(pytester, cache, monkeypatch):
+    """#15 item 4 from pytest: --localshade-update-references renders the references again;
+    --localshade-suggest-limits writes a suite whose diff holds only limits and that passes."""
+    import difflib
+    import re
+    monkeypatch.setenv("LOCALSHADE_CACHE", str(cache))
+    _plugin_dir(pytester)
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-update-references",
+                                           "--localshade-suggest-limits", "suggested.toml")
+    result.assert_outcomes(passed=1, failed=1, warnings=2)
+    result.stdout.fnmatch_lines(["*localshade suggested limits*",
+                                 "wrote suggested limits *suggested.toml (from localshade_demo.toml): * changed, 0 kept",
+                                 "  changed case 'textbook-spot' fail.relmse: 0.01 -> *"])
+    assert len(_entries(cache)) == 4
+    created = {k: m["created_unix"] for k, m in _entries(cache).items()}
+    old = (pytester.path / "localshade_demo.toml").read_text().splitlines()
+    new = (pytester.path / "suggested.toml").read_text().splitlines()
+    diff = [l for l in difflib.unified_diff(old, new, lineterm="", n=0)
+            if l[:1] in "+-" and not l.startswith(("+++", "---"))]
+    assert diff and all(re.match(_LIMIT_LINE, l[1:]) for l in diff), diff
+    (pytester.path / "suggested.toml").rename(pytester.path / "localshade_demo.toml")
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-update-references")
+    result.assert_outcomes(passed=2)
+    assert all(m["created_unix"] > created[k] for k, m in _entries(cache).items())     # rendered again
+    result = pytester.runpytest_subprocess("-p", "no:cacheprovider", "--localshade-margin", "0.1")
+    assert result.ret == pytest.ExitCode.USAGE_ERROR
+    result.stderr.fnmatch_lines(["*--localshade-margin only makes sense with --localshade-suggest-limits*"])
+
+
+def test_report_shows_settings_layers_violated_limits_and_error_by_object(suite, cache, tmp_path, capsys):
+    """#15 item 8: what produced a case, its local layers with a switch, which limit failed and by
+    how much, and the error by object from the local render's Cryptomatte mattes."""
+    import re
+    import numpy as np
+    from localshade.io import cryptomatte
+    from localshade.io.exr import read_exr
+    js, rep, imgs = tmp_path / "c.json", tmp_path / "rep", tmp_path / "imgs"
+    rc, out, _ = _check(capsys, suite, "--cache", cache, "--report", rep, "--json", js, "--images", imgs)
+    assert rc == 1
+    html = (rep / "index.html").read_text()
+    tb = html[html.index('<section class="case" id="case-002"'):]
+    for key, value in (("model", "textbook"), ("spp", "4"), ("seed", "0"), ("resolution", "48x32"),
+                       ("reference integrator", "direct"), ("shadows", "False"), ("set", "none")):
+        assert re.search(rf"<th>{re.escape(key)}</th><td>{re.escape(value)}</td>", tb), key
+    for layer in ("beauty", "ambient", "diffuse", "specular", "light_spot", "light_sun"):
+        assert f'data-layer="{layer}"' in tb, layer
+    doc = json.loads(js.read_text())
+    case = next(c for c in doc["cases"] if c["name"] == "textbook-spot")
+    relmse = next(r for r in case["rows"] if r["name"] == "relmse" and r["kind"] == "fail")["value"]
+    head = html[:html.index('<section class="case"')]
+    expect = f"relmse {relmse:.4g} &gt; 0.01 ({relmse / 0.01:.3g}×)"
+    print(expect)
+    assert expect in head                               # the summary says which limit and by how much
+    # error by object, recomputed here from the written local.exr's mattes with numpy
+    objects = case["objects"]["objects"]
+    print(objects)
+    assert "Error by object" in tb and len(objects) >= 2
+    local = read_exr(imgs / "textbook-spot" / "local.exr")
+    ref = read_exr(imgs / "textbook-spot" / "reference.exr")
+    mattes = cryptomatte.decode(local, cryptomatte.OBJECT)
+    stack = np.stack([mattes[n] for n in mattes])
+    for name, o in objects.items():
+        i = list(mattes).index(name)
+        own = (np.argmax(stack, 0) == i) & (stack.max(0) >= 0.5)
+        mae = float(np.mean(np.abs(local.rgb[own].astype(np.float64) - ref.rgb[own])))
+        print(name, o["pixels"], int(own.sum()), o["mae"], mae)
+        assert o["pixels"] == int(own.sum()) and o["mae"] == pytest.approx(mae, rel=1e-5)
+    exact = next(c for c in doc["cases"] if c["name"] == "exact-shadows")["objects"]["objects"]
+    assert all(o["relmse"] is None or o["relmse"] < 1e-6 for o in exact.values())
