@@ -11,12 +11,12 @@
 """
 from __future__ import annotations
 
-import localshade
-
 import math
 import sys
 import time
 from pathlib import Path
+
+import localshade
 
 SCHEMA = "localshade-bench/1"
 RATIO_KEYS = ("local_over_visibility_floor", "drjit_speedup_over_numpy", "direct_over_local_equal_spp",
@@ -32,7 +32,6 @@ def _log(msg: str) -> None:
 
 
 def run(cfg, repo: Path, *, scaling_png: Path | None = None) -> dict:
-    from localshade import runtime
     localshade.init()
     from localshade.scene.loading import load_scene
 

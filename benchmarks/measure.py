@@ -27,8 +27,6 @@ next power of two (``extrapolated: true``).  Times at the headline resolution ar
 """
 from __future__ import annotations
 
-import localshade
-
 import json
 import math
 import os
@@ -40,7 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-from localshade import runtime
+import localshade
 
 mi = localshade.init()
 import drjit as dr  # noqa: E402

@@ -20,13 +20,11 @@ scene uses; anything else raises ``NotImplementedError``.
 """
 from __future__ import annotations
 
-import localshade
-
 import math
 
 import numpy as np
 
-from localshade import runtime
+import localshade
 
 localshade.init()
 

@@ -15,15 +15,13 @@ Plotted with matplotlib (Agg) into ``reports/bench/scaling.png``.
 """
 from __future__ import annotations
 
-import localshade
-
 import os
 import subprocess
 import sys
 import time
 from pathlib import Path
 
-from localshade import runtime
+import localshade
 
 mi = localshade.init()
 

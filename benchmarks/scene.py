@@ -17,14 +17,14 @@ goes through :func:`localshade.scene.loading.load_scene` like any other scene.
 """
 from __future__ import annotations
 
-import localshade
-
 import math
 import os
 import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
+
+import localshade
 
 TOTAL_INTENSITY = 60.0
 
@@ -90,7 +90,6 @@ class BenchScene:
 
 def build_scene(*, triangles: int = 100_000, lights: int = 4, resolution=(1024, 1024), spp: int = 1) -> BenchScene:
     """The benchmark scene (see the module notes) as a ``mi.load_dict`` dictionary."""
-    from localshade import runtime
     mi = localshade.init()
     pos, faces, nrm = blob_mesh(triangles)
     mesh = mi.Mesh("blob", pos.shape[0], faces.shape[0], has_vertex_normals=True)

@@ -8,13 +8,13 @@ the scenes use a stratified sampler without jitter, so the numbers are determini
 """
 from __future__ import annotations
 
-import localshade
-
 import json
 import shutil
 import sys
 import time
 from pathlib import Path
+
+import localshade
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

@@ -1,13 +1,13 @@
 """Shared fixtures: the Mitsuba variant, tiny scenes built in the test, the shared scenes folder."""
 from __future__ import annotations
 
-import localshade
-
 import os
 from pathlib import Path
 
 import numpy as np
 import pytest
+
+import localshade
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -1,8 +1,6 @@
 """Hardening: fuzzed EXR input, determinism across processes, Ctrl-C leaves nothing behind."""
 from __future__ import annotations
 
-import localshade
-
 import json
 import signal
 import subprocess

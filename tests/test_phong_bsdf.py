@@ -15,15 +15,13 @@ light (the sampled direction).
 """
 from __future__ import annotations
 
-import localshade
-
 import math
 import warnings
 
 import numpy as np
 import pytest
 
-import localshade.runtime as rt  # noqa: F401
+import localshade
 from localshade.errors import InputError
 
 # Chi² cases: every one must pass; the significance level is Šidák-corrected over all of them.
