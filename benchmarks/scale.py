@@ -31,8 +31,6 @@ where it can be) in one run; see :mod:`benchmarks.timing` for the clocks.
 """
 from __future__ import annotations
 
-import localshade
-
 import json
 import os
 import shutil
@@ -43,6 +41,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+import localshade
 
 mi = localshade.init()
 import drjit as dr  # noqa: E402
@@ -351,7 +351,7 @@ def light_compile(cfg, cache: KernelCache) -> dict:
                       "kernels": {k: v["kernels"] for k, v in cold.items()}},
                 compile_ms=comp,
                 warm={"ratio": median(warm[a]) / median(warm[b]), **{k: _timing(v) for k, v in warm.items()}},
-                path="integrator (lights unrolled into the kernel; localshade.local.light_loop not wired yet)",
+                path="integrator (its direct stage: localshade.local.light_loop, one symbolic loop over the light arrays)",
                 resolution=f"{r}x{r}",
                 what=f"compile time (LLVM backend + codegen, from dr.kernel_history, kernels compiled from "
                      f"scratch) of the local render with {cfg.compile_lights} point lights over 4; cold.ratio: the "
