@@ -161,3 +161,24 @@ def test_new_light_set_compiles_nothing(mi):
         compiled.append(sum(1 for k in hist if not k.get("cache_hit")))
     print("kernels compiled per light set (7, 3, 40 lights):", compiled)
     assert compiled[1] == 0 and compiled[2] == 0
+
+
+@pytest.mark.parametrize("scene", ["coloured_lights.xml", "spot_cone_flaps.xml", "attenuation.xml"])
+def test_integrator_paths_give_the_same_pixels(mi, scene):
+    """``local_phong``'s ``light_loop = loop`` and ``unrolled`` render the same image and per-light
+    layers (physical preset + shadows, every light kind of the project's scenes)."""
+    from pathlib import Path
+
+    from localshade.local.config import PHYSICAL
+    from localshade.scene.loading import load_scene
+    loaded = load_scene(Path(__file__).resolve().parents[1] / "mitsuba_scenes" / scene, resolution=(48, 48), spp=1)
+    out = {}
+    for path in ("loop", "unrolled"):
+        integ = mi.load_dict({"type": "local_phong", "light_loop": path, "bypass_film": True})
+        integ.configure(replace(PHYSICAL, shadows=True), per_light=True)
+        integ.prepare(loaded.scene, loaded.sensor, loaded)
+        assert (integ._packed is not None) == (path == "loop")
+        out[path] = np.array([np.array(c) for c in integ.render_channels(loaded.scene, loaded.sensor, seed=0, spp=1)])
+    worst = float(np.max(np.abs(out["loop"] - out["unrolled"])))
+    print(f"{scene}: max |loop - unrolled| = {worst:.3g} over {out['loop'].shape[0]} channels")
+    assert worst <= 1e-6 * max(1.0, float(np.max(np.abs(out["unrolled"]))))

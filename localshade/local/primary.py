@@ -286,13 +286,13 @@ def finish_frame(frame, ps: PrimarySamples, sensor) -> None:
     cov = ps.coverage
     frame.channels["A"] = cov
     covered = ps.hits > 0
-    if all(f"N.{c}" in frame.channels for c in "XYZ"):
-        n = np.stack([frame.channels[f"N.{c}"].astype(np.float64) for c in "XYZ"], axis=-1)
-        length = np.linalg.norm(n, axis=-1, keepdims=True)
-        n = np.divide(n, length, out=np.zeros_like(n), where=length > 0)
-        for i, c in enumerate("XYZ"):
-            frame.channels[f"N.{c}"] = n[..., i].astype(np.float32)
-    if all(f"P.{c}" in frame.channels for c in "XYZ"):
+    if ps.spp > 1 and all(f"N.{c}" in frame.channels for c in "XYZ"):   # 1 spp: the sample's unit normal
+        n = [frame.channels[f"N.{c}"].astype(np.float64) for c in "XYZ"]
+        length = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        scale = np.divide(1.0, length, out=np.zeros_like(length), where=length > 0)
+        for c, v in zip("XYZ", n):
+            frame.channels[f"N.{c}"] = (v * scale).astype(np.float32)
+    if ps.spp > 1 and all(f"P.{c}" in frame.channels for c in "XYZ"):   # at 1 spp P is the sample's
         for c in "XYZ":
             p = frame.channels[f"P.{c}"].astype(np.float64) * ps.spp
             frame.channels[f"P.{c}"] = np.divide(p, ps.hits, out=np.zeros_like(p), where=covered).astype(np.float32)
@@ -317,9 +317,9 @@ def from_one_sample(frame, sensor) -> PrimarySamples:
     t = frame.channels["depth.Z"].astype(np.float64)
     h, w = t.shape
     hit = t > 0
-    cam = world_to_camera(sensor)
-    p = np.stack([frame.channels[f"P.{c}"].astype(np.float64) for c in "XYZ"], axis=-1)
-    z = np.where(hit, p @ cam[2, :3] + cam[2, 3], np.inf).astype(np.float32)
+    row = world_to_camera(sensor)[2]             # camera z = row 2 of world→camera, applied to P
+    z = sum(frame.channels[f"P.{c}"].astype(np.float64) * row[i] for i, c in enumerate("XYZ")) + row[3]
+    z = np.where(hit, z, np.inf).astype(np.float32)
     empty = (np.zeros(0, np.int64),) * 3
     return PrimarySamples(width=w, height=h, spp=1, hits=hit.astype(np.int64), z_near=z, t_sum=t,
                           object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),

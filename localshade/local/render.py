@@ -273,7 +273,8 @@ def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, chan
     if len(channel_names) != len(planes):
         raise RuntimeError(f"film has {len(planes)} channels but {len(channel_names)} names")
     w, h = (int(x) for x in loaded.sensor.film().crop_size())
-    return Frame({name: np.array(p, dtype=np.float32).reshape(h, w) for name, p in zip(channel_names, planes)})
+    # zero-copy views of the evaluated device arrays on the LLVM backend (numpy keeps them alive)
+    return Frame({name: np.asarray(p, dtype=np.float32).reshape(h, w) for name, p in zip(channel_names, planes)})
 
 
 def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict) -> dict:
@@ -357,12 +358,13 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
     from localshade.local import primary
     if loaded.spp == 1 and not cryptomatte:
         ps = primary.from_one_sample(frame, loaded.sensor)          # the film holds the sample itself
+        frame.channels.pop("depth.Z")                               # (so nothing to check it against)
     else:
         ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
                                      seed_stride=PASS_SEED_STRIDE, ids=cryptomatte)
-    mismatched = primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
-    if mismatched:
-        frame.attributes["primary_mismatch_pixels"] = mismatched
+        mismatched = primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
+        if mismatched:
+            frame.attributes["primary_mismatch_pixels"] = mismatched
     primary.finish_frame(frame, ps, loaded.sensor)
     if per_light and any(name.startswith("light_") for name in frame.channels):
         frame.attributes["layers_sum"] += "; R,G,B = ambient + emission + sum of light_* (diffuse + specular per light)"
