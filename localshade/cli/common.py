@@ -120,13 +120,17 @@ def check_output(output, *inputs, what: str | None = None, suffix: str | None = 
 
 
 def check_scene_path(scene) -> None:
-    """A scene path Mitsuba can open: exists, a file, a UTF-8 name (its loader takes only UTF-8)."""
-    p = str(scene)
-    try:
-        p.encode("utf-8")
-    except UnicodeEncodeError:
-        raise InputError(ascii(p)[1:-1], "the file name is not valid UTF-8, which Mitsuba cannot open; "
-                                         "rename the file") from None
+    """A scene path Mitsuba can open: a UTF-8 name (its loader takes only UTF-8)."""
+    from localshade.scene.loading import check_scene_name
+    check_scene_name(scene)
+
+
+def check_render_command(args):
+    """What ``render`` and ``reference`` check before Mitsuba starts: spp and seed, the scene's
+    name, the ``-o`` location (an ``.exr`` file that can be written).  Returns the output path."""
+    check_spp_seed(args)
+    check_scene_path(args.scene)
+    return check_output(args.output, args.scene, what="-o", suffix=".exr")
 
 
 def progress_enabled(args) -> bool:

@@ -1,8 +1,7 @@
 """``localshade reference``: the physically based reference (Mitsuba direct/path) as EXR."""
 from __future__ import annotations
 
-from localshade.cli.common import (add_scene_arguments, check_output, check_scene_path, check_spp_seed,
-                                   progress_enabled, scene_params)
+from localshade.cli.common import add_scene_arguments, check_render_command, progress_enabled, scene_params
 from localshade.cli.departures import add_strict, report
 
 HELP = "render the physically based reference with Mitsuba's direct (or path) integrator"
@@ -25,11 +24,7 @@ def add_arguments(p):
     add_strict(p)
 
 
-def check(args):
-    """Everything that needs no scene: options, the scene's name, the output location."""
-    check_spp_seed(args)
-    check_scene_path(args.scene)
-    return check_output(args.output, args.scene, what="-o", suffix=".exr")
+check = check_render_command   # run by the CLI before Mitsuba starts
 
 
 def run(args) -> int:

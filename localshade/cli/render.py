@@ -1,8 +1,7 @@
 """``localshade render``: render a scene with the local Phong model into a layered EXR."""
 from __future__ import annotations
 
-from localshade.cli.common import (add_scene_arguments, check_output, check_scene_path, check_spp_seed,
-                                   progress_enabled, scene_params)
+from localshade.cli.common import add_scene_arguments, check_render_command, progress_enabled, scene_params
 from localshade.cli.departures import add_strict, report
 
 HELP = "render a scene with the local Phong model (EXR with ambient/diffuse/specular/... layers)"
@@ -42,11 +41,7 @@ def build_model(args):
     return apply_overrides(model, sets)
 
 
-def check(args):
-    """Everything that needs no scene: options, the scene's name, the output location."""
-    check_spp_seed(args)
-    check_scene_path(args.scene)
-    return check_output(args.output, args.scene, what="-o", suffix=".exr")
+check = check_render_command   # run by the CLI before Mitsuba starts
 
 
 def run(args) -> int:

@@ -36,7 +36,6 @@ _COMPRESSION = {
     "zip": "ZIP_COMPRESSION", "piz": "PIZ_COMPRESSION",
     "dwaa": "DWAA_COMPRESSION", "dwab": "DWAB_COMPRESSION",
 }
-LOSSLESS = ("none", "rle", "zips", "zip", "piz")
 _STD_ATTRS = {"channels", "compression", "dataWindow", "displayWindow", "lineOrder",
               "pixelAspectRatio", "screenWindowCenter", "screenWindowWidth", "type",
               "chromaticities"}

@@ -32,6 +32,35 @@ def applies(sensor, spp) -> bool:
             and re.search(r"pixel_format = rgba?,", str(film)) is not None)
 
 
+def camera_rays(sensor, sampler, *, spp: int):
+    """The camera rays of a render of ``spp`` samples per pixel, sample ``i`` of pixel ``i // spp``
+    (row-major, inside the film's crop window), as Mitsuba's ``SamplingIntegrator::render`` and
+    ``render_sample`` make them with the (already seeded) ``sampler``: ``(ray, weight)``.
+
+    Shared by the 1-spp film bypass and :mod:`~localshade.local.primary`, whose coverage, Z and
+    Cryptomatte ids must come from the render's own samples.
+    """
+    film = sensor.film()
+    size = film.crop_size()
+    width = int(size[0])
+    idx = dr.arange(mi.UInt32, width * int(size[1]) * spp)
+    if spp > 1:
+        idx //= dr.opaque(mi.UInt32, spp)
+    row = idx // width
+    pixel = mi.Vector2u(idx - row * width, row) + mi.Vector2u(film.crop_offset())
+    scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
+    offset = -mi.ScalarVector2f(film.crop_offset()) * scale
+    sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
+    aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
+    time = mi.Float(sensor.shutter_open())
+    if sensor.shutter_open_time() > 0.0:
+        time += sampler.next_1d(True) * sensor.shutter_open_time()
+    ray, weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+    if ray.has_differentials:
+        ray.scale_differential(1.0)
+    return ray, weight
+
+
 def developed_channels(integrator, scene, sensor, seed) -> list:
     """Mitsuba's ``SamplingIntegrator::render`` + ``render_sample`` + ``HDRFilm::develop`` for
     one sample per pixel and a box filter: the developed value of every film channel
@@ -50,20 +79,7 @@ def developed_channels(integrator, scene, sensor, seed) -> list:
     sampler.set_samples_per_wavefront(1)
     sampler.seed(seed, n)
 
-    # ---- Sample positions and camera rays (as render_sample) ----
-    idx = dr.arange(mi.UInt32, n)
-    row = idx // width
-    pixel = mi.Vector2i(mi.Int32(idx - row * width), mi.Int32(row)) + mi.Vector2i(film.crop_offset())
-    scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
-    offset = -mi.ScalarVector2f(film.crop_offset()) * scale
-    sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
-    aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
-    time = mi.Float(sensor.shutter_open())
-    if sensor.shutter_open_time() > 0.0:
-        time += sampler.next_1d(True) * sensor.shutter_open_time()
-    ray, ray_weight = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
-    if ray.has_differentials:
-        ray.scale_differential(1.0)
+    ray, ray_weight = camera_rays(sensor, sampler, spp=1)
 
     # ---- Sample, then the film's channels R, G, B, [A], AOVs (the weight is 1) ----
     L, valid, aovs = integrator.sample(scene, sampler, ray, None, True)

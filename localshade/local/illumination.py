@@ -39,13 +39,14 @@ class Terms:
     specular: mi.Float   # s, including normalisation and the optional N·L
 
 
-def reflect(to_light, n):
-    """Mirror ``to_light`` about ``n``: :math:`R = 2(N·L)N - L`."""
-    return 2.0 * dr.dot(n, to_light) * n - to_light
+def reflect(to_light, normal):
+    """Mirror ``to_light`` about ``normal``: :math:`R = 2(N·L)N - L`."""
+    return 2.0 * dr.dot(normal, to_light) * normal - to_light
 
 
-def blinn_normalisation(n, exact: bool = True):
+def blinn_normalisation(exponent, exact: bool = True):
     """π × the Blinn-Phong normalisation: :math:`(n+2)(n+4)/(8(2^{-n/2}+n))` or :math:`(n+8)/8`."""
+    n = exponent
     if exact:
         return (n + 2.0) * (n + 4.0) / (8.0 * (dr.exp2(-0.5 * n) + n))
     return (n + 8.0) * 0.125
@@ -64,7 +65,8 @@ def specular_factor(n_dot_l, normal, to_light, to_viewer, exponent, model: Local
         cos_a = dr.maximum(dr.dot(reflect(to_light, normal), to_viewer), 0.0)
         norm = 1.0 if model.normalisation == "none" else (exponent + 2.0) * 0.5
     s = norm * dr.power(cos_a, exponent)
-    # 0^0 is 1 in dr.power; a zero cosine must give zero light for n = 0 too.
+    # a zero cosine gives zero light, for n = 0 too: dr.power(0, 0) is 1 for a Python exponent but
+    # NaN for the Dr.Jit array exponents the integrator passes (exp2(0·log2 0) = exp2(NaN))
     s = dr.select(cos_a > 0.0, s, 0.0)
     if model.specular_cosine:
         s *= n_dot_l

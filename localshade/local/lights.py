@@ -47,8 +47,6 @@ class LightSample:
 
     to_light: mi.Vector3f     # unit, from the point towards the light
     intensity: mi.Color3f     # I_L · f_att (· falloff), textbook units
-    distance: mi.Float        # to the light; inf for directional lights
-    target: mi.Point3f        # the light position (for shadow rays); far away for directional
 
 
 def _opaque(x: float) -> mi.Float:
@@ -115,15 +113,12 @@ def sample_light(light: Light, p: mi.Point3f, model: LocalModel) -> LightSample:
     I = dr.opaque(mi.Color3f, light.intensity)
     if light.kind == "directional":
         to_light = -dr.opaque(mi.Vector3f, light.direction)
-        dist = mi.Float(dr.inf)
-        target = p + to_light * 1e7
         received = I
     else:
         position = dr.opaque(mi.Point3f, light.position)
         delta = position - p
         dist = dr.norm(delta)
         to_light = delta / dist
-        target = position
         received = I * attenuation(dist, light.attenuation, clamp=model.attenuation_clamp)
         if light.kind == "spot":
             received *= spot_falloff(dr.dot(-to_light, dr.opaque(mi.Vector3f, light.direction)), light, model)
@@ -133,4 +128,4 @@ def sample_light(light: Light, p: mi.Point3f, model: LocalModel) -> LightSample:
             received *= dr.maximum(dr.dot(dr.opaque(mi.Vector3f, light.normal), -to_light), 0.0)
     if light.flaps:
         received = dr.select(flap_mask(p, light.flaps), received, 0.0)
-    return LightSample(to_light=to_light, intensity=received, distance=dist, target=target)
+    return LightSample(to_light=to_light, intensity=received)

@@ -183,6 +183,20 @@ def _masked_or_refused(plugin, shape_id, scene_path, unsupported, departures, la
                                   "and exclude its pixels from the metrics")
 
 
+def _microfacet_exponent(alpha: float, approx: list) -> float:
+    """n = 2/α² − 2 for a Beckmann lobe of roughness α, with its departure recorded in ``approx``."""
+    n = exponent_from_alpha(alpha)
+    approx.append((f"microfacet lobe (α={alpha:g}) mapped to Phong n = 2/α²−2 = {n:.1f}",
+                   "Walter et al. 2007 eq. 33: equal only near the peak"))
+    return n
+
+
+def _delta_exponent(what: str, approx: list) -> float:
+    """:data:`N_SMOOTH` for a smooth (delta) lobe, with its departure recorded in ``approx``."""
+    approx.append((f"smooth {what}: delta lobe mapped to n = {N_SMOOTH:g}", DELTA_WHY))
+    return N_SMOOTH
+
+
 def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "error",
              departures: Departures | None = None) -> Material:
     """Map one Mitsuba BSDF object to local Phong parameters (see the module table).
@@ -267,13 +281,10 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
                        "internal scattering are not modelled", "Phong has no dielectric coating"))
         if kind == "roughplastic":
             alpha = slots.constant("alpha", 0.1, scalar=True)
-            n = exponent_from_alpha(alpha)
-            approx.append((f"microfacet lobe (α={alpha:g}) mapped to Phong n = 2/α²−2 = {n:.1f}",
-                           "Walter et al. 2007 eq. 33: equal only near the peak"))
+            n = _microfacet_exponent(alpha, approx)
             how = f"Kd = diffuse_reflectance, Ks = F0(η={eta:.3f}) = {f0:.4f}, n = 2/α²−2 = {n:.1f} (α={alpha:g})"
         else:
-            n = N_SMOOTH
-            approx.append((f"smooth plastic: delta lobe mapped to n = {n:g}", DELTA_WHY))
+            n = _delta_exponent("plastic", approx)
             how = f"Kd = diffuse_reflectance, Ks = F0(η={eta:.3f}) = {f0:.4f}, smooth: n = {n:g}"
     elif kind in ("conductor", "roughconductor"):
         eta = slots.constant("eta", (0.0,) * 3)
@@ -294,13 +305,10 @@ def map_bsdf(bsdf, *, shape_id: str, scene_path: str = "", unsupported: str = "e
                 if abs(au - av) > 1e-12:
                     approx.append((f"anisotropic roughness αu={au:g}, αv={av:g} averaged to α={alpha:g}",
                                    "the Phong lobe is isotropic"))
-            n = exponent_from_alpha(alpha)
-            approx.append((f"microfacet lobe (α={alpha:g}) mapped to Phong n = 2/α²−2 = {n:.1f}",
-                           "Walter et al. 2007 eq. 33: equal only near the peak"))
+            n = _microfacet_exponent(alpha, approx)
             how = f"metal: Kd = 0, Ks = F0(η,k)·specular_reflectance, n = 2/α²−2 = {n:.1f} (α={alpha:g})"
         else:
-            n = N_SMOOTH
-            approx.append((f"smooth conductor: delta lobe mapped to n = {n:g}", DELTA_WHY))
+            n = _delta_exponent("conductor", approx)
             how = f"metal: Kd = 0, Ks = F0(η,k)·specular_reflectance, smooth: n = {n:g}"
     else:  # principled
         base, base_t = slots.per_hit("base_color", (0.5,) * 3)

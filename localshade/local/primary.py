@@ -146,20 +146,9 @@ def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row
     sampler.set_samples_per_wavefront(spp)
     sampler.seed(seed, n)
 
-    # ---- Sample positions and camera rays (as SamplingIntegrator::render / render_sample) ----
-    idx = dr.arange(mi.UInt32, n)
-    if spp > 1:
-        idx //= dr.opaque(mi.UInt32, spp)
-    row = idx // width
-    pixel = mi.Vector2u(idx - row * width, row) + mi.Vector2u(film.crop_offset())
-    scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)
-    offset = -mi.ScalarVector2f(film.crop_offset()) * scale
-    sample_pos = mi.Vector2f(pixel) + sampler.next_2d(True)
-    aperture = sampler.next_2d(True) if sensor.needs_aperture_sample() else mi.Point2f(0.5)
-    time = mi.Float(sensor.shutter_open())
-    if sensor.shutter_open_time() > 0.0:
-        time += sampler.next_1d(True) * sensor.shutter_open_time()
-    ray, _ = sensor.sample_ray_differential(time, 0.0, dr.fma(sample_pos, scale, offset), aperture)
+    # ---- the render's own camera rays (SamplingIntegrator::render / render_sample) ----
+    from localshade.local.film_bypass import camera_rays
+    ray, _ = camera_rays(sensor, sampler, spp=spp)
 
     # ---- Primary visibility: the integrator's traversal (coherent), without the surface
     # interaction it also computes (same hits and t; the point is o + t·d) ----

@@ -12,8 +12,6 @@ Scenes load with ``optimize=False`` so every XML shape keeps its own id.
 from __future__ import annotations
 
 import hashlib
-import math
-import os
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -187,14 +185,20 @@ def load_scene(scene, *, resolution=None, spp: int | None = None, params: dict |
     return loaded
 
 
-def _check_scene_file(path: Path) -> None:
-    """A scene file Mitsuba can open, else :class:`InputError` in one line."""
+def check_scene_name(path) -> None:
+    """A scene name Mitsuba's loader takes (it takes only UTF-8), else :class:`InputError`."""
     text = str(path)
     try:
         text.encode("utf-8")
     except UnicodeEncodeError:
         raise InputError(ascii(text)[1:-1], "the file name is not valid UTF-8, which Mitsuba cannot open; "
                                             "rename the file") from None
+
+
+def _check_scene_file(path: Path) -> None:
+    """A scene file Mitsuba can open, else :class:`InputError` in one line."""
+    check_scene_name(path)
+    text = str(path)
     try:
         st = path.stat()
     except FileNotFoundError:
@@ -323,16 +327,3 @@ def check_scene_values(mi, scene, label) -> None:
             if faces.size and (faces.min() < 0 or faces.max() >= n):
                 raise InputError(label, f"shape '{node.id() or node.class_name()}': face index {int(faces.max())} is "
                                         f"out of range (the mesh has {n} vertices)")
-
-
-def finite_or_error(where: str, name: str, value, *, minimum: float | None = 0.0) -> None:
-    """Raise InputError unless every component of ``value`` is finite (and >= ``minimum``)."""
-    vals = value if isinstance(value, (list, tuple)) else [value]
-    for v in vals:
-        if not math.isfinite(v) or (minimum is not None and v < minimum):
-            bound = f" and >= {minimum:g}" if minimum is not None else ""
-            raise InputError(where, f"{name} must be finite{bound}, got {value}")
-
-
-def scene_dir(loaded: LoadedScene) -> str:
-    return os.path.dirname(str(loaded.path)) if loaded.path else os.getcwd()
