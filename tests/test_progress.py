@@ -38,3 +38,26 @@ def test_disabled_writes_nothing():
     with P.Progress(1, stream=s, tty=True, enabled=False) as p:
         p.done("a", "pass", 0.1)
     assert s.getvalue() == ""
+
+
+def test_a_long_single_pass_render_is_not_silent_on_a_terminal(monkeypatch):
+    """``render_frame``'s single-pass ticker: after ``after`` s on a terminal, an elapsed line on
+    stderr, cleared at the end; nothing when stderr is not a terminal."""
+    import io
+    import time as _time
+    from localshade.local.render import _elapsed
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+    tty = Tty()
+    monkeypatch.setattr("sys.stderr", tty)
+    with _elapsed("local", True, after=0.05, every=0.05):
+        _time.sleep(0.3)
+    out = tty.getvalue()
+    assert "local: rendering … 0 s" in out and out.endswith("\r\033[K"), repr(out)
+    log = io.StringIO()
+    monkeypatch.setattr("sys.stderr", log)
+    with _elapsed("local", True, after=0.0, every=0.01):
+        _time.sleep(0.05)
+    assert log.getvalue() == ""

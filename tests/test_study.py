@@ -258,12 +258,26 @@ def test_failing_cell_is_recorded_and_others_finish(tmp_path):
     assert {r["param.light_x"] for r in rows} == {"0.5"}
 
 
+def _same_pixels(out: Path, out0: Path) -> None:
+    """Every cell's local render is bit-identical between two runs (metrics equal is not enough:
+    a difference of 1e-38 in one layer does not move them)."""
+    from localshade.io.exr import read_exr
+    cells = sorted(p.name for p in (out0 / "cells").glob("*.exr"))
+    assert cells and cells == sorted(p.name for p in (out / "cells").glob("*.exr"))
+    for name in cells:
+        a, b = read_exr(out0 / "cells" / name), read_exr(out / "cells" / name)
+        assert a.channels.keys() == b.channels.keys()
+        for c in a.channels:
+            assert a.channels[c].tobytes() == b.channels[c].tobytes(), (name, c)
+
+
 def test_process_pool_matches_in_process(tiny_run, tmp_path):
     _, out0 = tiny_run
     out = tmp_path / "pool"
     res = runner.run_study(grid.load_study(TINY), out, jobs=2, report=False)
     assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
     assert _values(out) == _values(out0)
+    _same_pixels(out, out0)
 
 
 def test_dask_local_cluster(tiny_run, tmp_path):
@@ -276,6 +290,7 @@ def test_dask_local_cluster(tiny_run, tmp_path):
         res = runner.run_study(grid.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
         assert res.rendered == {"references": 2, "cells": 4, "ladders": 0}
         assert _values(out) == _values(out0)
+        _same_pixels(out, out0)
         # resuming through the cluster renders nothing
         res = runner.run_study(grid.load_study(TINY), out, scheduler=cluster.scheduler_address, report=False)
         assert res.resumed == 4 and res.rendered["cells"] == 0

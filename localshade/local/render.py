@@ -180,6 +180,39 @@ def versions() -> dict:
             "variant": mi.variant()}
 
 
+@contextlib.contextmanager
+def _elapsed(desc: str, enabled: bool, *, after: float = 2.0, every: float = 1.0):
+    """On a terminal, a one-line ``desc: rendering … N s`` on stderr once the block has run for
+    ``after`` seconds, redrawn every ``every`` seconds and cleared at the end: a long single-pass
+    render is never silent (multi-pass renders have their pass bar)."""
+    import sys
+    if not enabled or not sys.stderr.isatty():
+        yield
+        return
+    stop, shown = threading.Event(), []
+    t0 = time.monotonic()
+
+    def tick():
+        if stop.wait(after):
+            return
+        while True:
+            sys.stderr.write(f"\r{desc}: rendering … {time.monotonic() - t0:.0f} s\033[K")
+            sys.stderr.flush()
+            shown.append(True)
+            if stop.wait(every):
+                return
+    thread = threading.Thread(target=tick, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join()
+        if shown:
+            sys.stderr.write("\r\033[K")
+            sys.stderr.flush()
+
+
 def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bool = False,
                  channel_names: list[str] | None = None, desc: str = "render") -> Frame:
     """Render ``loaded`` with ``integrator`` over the pass schedule; return the developed Frame.
@@ -190,7 +223,7 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     import mitsuba as mi
     schedule = pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
     if len(schedule) == 1 and channel_names is not None:
-        with _interrupts() as interrupted, _mitsuba_errors(loaded):
+        with _interrupts() as interrupted, _mitsuba_errors(loaded), _elapsed(desc, progress):
             frame = _render_planar(loaded, integrator, spp=schedule[0], seed=pass_seed(seed, 0),
                                    channel_names=channel_names)
         if interrupted or integrator.should_stop():
@@ -207,10 +240,12 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     acc = None
     shape = None
     bar = None
-    if progress and multi:
-        from tqdm import tqdm
-        bar = tqdm(total=len(schedule), desc=desc, unit="pass", leave=False)
-    try:
+    with contextlib.ExitStack() as stack:
+        if progress and multi:
+            from tqdm import tqdm
+            bar = stack.enter_context(tqdm(total=len(schedule), desc=desc, unit="pass", leave=False))
+        else:                                 # one pass: say it is still running after 2 s
+            stack.enter_context(_elapsed(desc, progress))
         for i, spp in enumerate(schedule):
             with _interrupts() as interrupted, _mitsuba_errors(loaded):
                 img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integrator, spp=spp,
@@ -226,9 +261,6 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
                 raise KeyboardInterrupt
             if bar is not None:
                 bar.update(1)
-    finally:
-        if bar is not None:
-            bar.close()
     if multi:
         acc = mi.Float(acc / (len(schedule) if equal else sum(schedule)))
     dr.sync_thread()
