@@ -133,6 +133,10 @@ def import_shapes(mi, loaded: LoadedScene, model: LocalModel, unsupported: str, 
     (:class:`~localshade.local.description.MeshData`).
     """
     label = loaded.label
+    # Phong shading with the mesh's own normals reads Mitsuba's interpolated shading frame: the
+    # local mesh tables (copies of Mitsuba's buffers) are built only where a mode needs them
+    tables = (model.shading in ("flat", "gouraud") or model.vertex_normals != "mesh"
+              or model.interpolation == "affine")
     shapes, materials = [], []
     pos_all, nrm_all, faces_all = [], [], []
     v_off = f_off = 0
@@ -156,7 +160,10 @@ def import_shapes(mi, loaded: LoadedScene, model: LocalModel, unsupported: str, 
         info = ShapeInfo(id=sid, kind=sh.class_name(), is_mesh=bool(sh.is_mesh()), face_offset=f_off,
                          face_count=0, vertex_count=0, emitter=(em.id() if em is not None else None),
                          instanced=instanced)
-        if sh.is_mesh():
+        if sh.is_mesh() and not tables:
+            info.face_count, info.vertex_count = int(sh.face_count()), int(sh.vertex_count())
+            f_off += info.face_count
+        elif sh.is_mesh():
             P = np.array(sh.vertex_positions_buffer(), dtype=np.float64).reshape(-1, 3)
             F = np.array(sh.faces_buffer(), dtype=np.int64).reshape(-1, 3)
             if model.vertex_normals == "mesh":

@@ -128,8 +128,13 @@ def check_finite(frame: Frame, label: str) -> None:
     """Raise :class:`InputError` if a radiance channel (beauty or a colour layer) holds inf/NaN.
 
     Overflow (e.g. ``--set attenuation=1e-50,0,0 --set attenuation_clamp=false``) would
-    otherwise write inf pixels that every later step treats as data.
+    otherwise write inf pixels that every later step treats as data.  The colour layers sum to
+    the beauty (non-negative terms), so a non-finite layer shows in ``R, G, B``: only then are
+    the layers scanned, to name them.
     """
+    beauty = [frame.channels[c] for c in "RGB" if c in frame.channels]
+    if all(np.isfinite(a).all() for a in beauty) and len(beauty) == 3:
+        return
     bad = {}
     with np.errstate(all="ignore"):
         for name, a in frame.channels.items():
