@@ -303,12 +303,13 @@ def from_one_sample(frame, sensor) -> PrimarySamples:
     With one sample per pixel the film holds the sample itself: it hit iff its ray length
     ``depth.Z`` is > 0 (a hit has t > 0), and its camera z is that of ``P``.  No id counts.
     """
-    t = frame.channels["depth.Z"].astype(np.float64)
+    t = frame.channels["depth.Z"]
     h, w = t.shape
     hit = t > 0
     row = world_to_camera(sensor)[2]             # camera z = row 2 of world→camera, applied to P
-    z = sum(frame.channels[f"P.{c}"].astype(np.float64) * row[i] for i, c in enumerate("XYZ")) + row[3]
-    z = np.where(hit, z, np.inf).astype(np.float32)
+    # float32 products of float32 P (as the film holds it) with the row's float64 entries rounded
+    z = sum(frame.channels[f"P.{c}"] * np.float32(row[i]) for i, c in enumerate("XYZ")) + np.float32(row[3])
+    z = np.where(hit, z, np.float32(np.inf))
     empty = (np.zeros(0, np.int64),) * 3
     return PrimarySamples(width=w, height=h, spp=1, hits=hit.astype(np.int64), z_near=z, t_sum=t,
                           object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
