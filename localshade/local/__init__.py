@@ -12,6 +12,7 @@
 ``lights``                    point/spot/directional lights: attenuation, spot falloff, flaps
 ``illumination``              ambient, Lambert, Phong and Blinn-Phong terms
 ``shading``                   unlit / flat / Gouraud / Phong shading and interpolation
+``light_loop``                lights as data: every light in one symbolic loop over arrays
 ``integrator``                the ``local_phong`` Mitsuba integrator plugin
 ``film_bypass``               its 1-spp path that skips the film's image block (bit-identical)
 ``primary``                   the render's own camera samples: coverage, Z, Cryptomatte ids
