@@ -368,3 +368,19 @@ def test_fingerprint_accepts_comments_mitsuba_accepts(tmp_path):
     assert len(key) == 64 and [f.written for f in scene_files(a)] == ["s.xml", "mesh.ply"]
     a.write_text('<?xml version="1.0"?>\n<!-- another -- comment -->\n' + body)
     assert scene_fingerprint(a) != key
+
+
+@pytest.mark.parametrize("where, file, expect", [
+    ("file/sub", "file", "Not a directory"),
+    ("c", "c/.staging", "is a file where the cache keeps a folder"),
+    ("c", "c", "is a file, not a cache folder"),
+], ids=["under-a-file", "staging-is-a-file", "cache-is-a-file"])
+def test_unusable_cache_is_one_line_before_rendering(tmp_path, capsys, where, file, expect):
+    """An unusable --cache is refused up front in one line (exit 2), not as one error per case."""
+    from localshade.cli import main
+    (tmp_path / file).parent.mkdir(parents=True, exist_ok=True)
+    (tmp_path / file).write_text("x")
+    suite = Path(__file__).resolve().parent / "data" / "check" / "suite_pass_fail.toml"
+    rc = main(["check", str(suite), "--cache", str(tmp_path / where)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert rc == 2 and len(err) == 1 and expect in err[0] and "--cache" in err[0], err

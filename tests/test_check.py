@@ -748,3 +748,22 @@ def test_report_shows_settings_layers_violated_limits_and_error_by_object(suite,
         assert o["pixels"] == int(own.sum()) and o["mae"] == pytest.approx(mae, rel=1e-5)
     exact = next(c for c in doc["cases"] if c["name"] == "exact-shadows")["objects"]["objects"]
     assert all(o["relmse"] is None or o["relmse"] < 1e-6 for o in exact.values())
+
+
+def test_check_prints_departures_not_exact_records(tmp_path, capsys):
+    """stderr carries one ``departure:`` line per non-exact record of a case, none for exact ones."""
+    from localshade.cli import main
+    probes = Path(__file__).resolve().parent / "data" / "probes"
+    suite = tmp_path / "s.toml"
+    suite.write_text("\n".join([
+        "[[case]]", 'name = "exact"', f'scene = "{probes / "phong_quad.xml"}"', "shadows = true",
+        "[case.fail]", "relmse = 1e-6",
+        "[[case]]", 'name = "smooth"', f'scene = "{probes / "smooth_plastic.xml"}"', "shadows = true",
+        "[case.fail]", "relmse = 1.0", ""]))
+    rc = main(["check", str(suite), "--cache", str(tmp_path / "cache")])
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.startswith("departure:")]
+    print(err)
+    assert rc == 0
+    assert not [ln for ln in err if ln.startswith("departure: exact:")]
+    assert any("smooth plastic: delta lobe mapped to n = 10000" in ln for ln in err)
+    assert not [ln for ln in err if ": exact (" in ln]

@@ -159,15 +159,9 @@ def _ladder(case: Case, model, loaded, reference) -> list[dict]:
 
 
 def _departures(cmp) -> list[str]:
-    """The comparison's departure records as one line each: ``object: status (detail; why)``."""
-    out = []
-    for d in cmp.departures or []:
-        if isinstance(d, dict):
-            bits = "; ".join(str(d[k]) for k in ("detail", "why") if d.get(k))
-            out.append(f"{d.get('object', '?')}: {d.get('status', '?')}" + (f" ({bits})" if bits else ""))
-        else:
-            out.append(str(d))
-    return out
+    """The comparison's departures (its non-exact records) as one line each:
+    ``object: detail (why)``, as the CLI prints them after ``departure: CASE:``."""
+    return [line.removeprefix("departure: ") for line in cmp.departure_lines()]
 
 
 def _vacuous(cmp) -> str | None:
@@ -268,14 +262,7 @@ def _case_worker(case: Case, cache_root: str, lock_timeout: float, out_dir, imag
 
 def _open_cache(cache) -> ReferenceCache:
     c = cache if isinstance(cache, ReferenceCache) else ReferenceCache(cache)
-    if c.root.exists() and not c.root.is_dir():
-        raise InputError("--cache", f"'{c.root}' is a file, not a cache folder")
-    probe = c.root
-    while not probe.exists():
-        probe = probe.parent
-    if not os.access(probe, os.W_OK):
-        raise InputError("--cache", f"cannot write the cache folder '{c.root}' ('{probe}' is not writable)")
-    return c
+    return c.check_usable("--cache")
 
 
 def run_check(suite: Suite | str | os.PathLike, *, cache: ReferenceCache | str | os.PathLike | None = None,

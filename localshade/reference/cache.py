@@ -53,6 +53,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
 
+from localshade.errors import InputError
 from localshade.reference.fingerprint import canon, canonical_json, scene_files, scene_fingerprint, sha256_file
 
 try:
@@ -179,6 +180,25 @@ class ReferenceCache:
 
     def __repr__(self) -> str:
         return f"ReferenceCache({str(self.root)!r})"
+
+    def check_usable(self, where: str = "--cache") -> "ReferenceCache":
+        """Create the cache folder and its working folders (``.staging``, ``.trash``, ``.locks``)
+        now, so that an unusable location (under ``/sys``, under a file, a working folder that is
+        a file) is one :class:`InputError` naming ``where`` before anything renders."""
+        if self.root.exists() and not self.root.is_dir():
+            raise InputError(where, f"'{self.root}' is a file, not a cache folder")
+        for folder in (self.root, self._staging, self._trash, self._locks):
+            if folder.exists() and not folder.is_dir():
+                raise InputError(where, f"'{folder}' is a file where the cache keeps a folder: remove it")
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+                probe = folder / f".probe-{os.getpid()}"
+                probe.touch()
+                probe.unlink()
+            except OSError as exc:
+                raise InputError(where, f"cannot use '{self.root}' as the reference cache: "
+                                        f"{exc.strerror or exc}") from None
+        return self
 
     # ---- paths --------------------------------------------------------------------------
     def folder(self, key: str) -> Path:

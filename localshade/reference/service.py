@@ -233,5 +233,5 @@ def reference_frame(scene, *, params: Mapping | None = None, spp: int | None = N
     ``check`` and ``study`` for the same settings.  Returns ``(frame, ReferenceUse)``."""
     request = ReferenceRequest.of(scene, params, spp=spp, seed=seed, resolution=resolution,
                                   integrator=integrator, tessellate=int(tessellate or 0))
-    cache = cache if isinstance(cache, ReferenceCache) else ReferenceCache(cache)
+    cache = cache if isinstance(cache, ReferenceCache) else ReferenceCache(cache).check_usable()
     return obtain(cache, request, loaded=loaded, written_by=written_by)
