@@ -542,11 +542,11 @@ def test_departures_are_carried_and_a_vacuous_comparison_fails(suite, cache, tmp
     junit, js = tmp_path / "j.xml", tmp_path / "c.json"
     rc, out, err = _check(capsys, suite, "--cache", cache, "-k", "exact", "--junit", junit, "--json", js)
     assert rc == 1
-    assert "departure: exact-shadows: spot 'proj': approximate (projection texture ignored; no local equivalent)" in err
+    assert "departure: exact-shadows: spot 'proj': projection texture ignored (no local equivalent)" in err
     assert "FAIL     exact-shadows: vacuous comparison: the reference and the local render are zero" in out
     case = json.loads(js.read_text())["cases"][0]
     assert case["status"] == "fail" and case["vacuous"].startswith("the reference and the local render are zero")
-    assert case["departures"] == ["spot 'proj': approximate (projection texture ignored; no local equivalent)"]
+    assert case["departures"] == ["spot 'proj': projection texture ignored (no local equivalent)"]
     xml = junit.read_text()
     assert 'name="departure" value="spot' in xml and "vacuous comparison" in xml
 
