@@ -32,6 +32,10 @@ def applies(sensor, spp) -> bool:
             and re.search(r"pixel_format = rgba?,", str(film)) is not None)
 
 
+#: the smallest normal float32: anything smaller in magnitude is written as 0
+MIN_NORMAL = 1.17549435e-38
+
+
 def camera_rays(sensor, sampler, *, spp: int):
     """The camera rays of a render of ``spp`` samples per pixel, sample ``i`` of pixel ``i // spp``
     (row-major, inside the film's crop window), as Mitsuba's ``SamplingIntegrator::render`` and
@@ -93,5 +97,8 @@ def developed_channels(integrator, scene, sensor, seed) -> list:
         value = mi.Float(value)
         if dr.width(value) != n:                                 # a literal: one value per pixel
             value = value + dr.zeros(mi.Float, n)
-        developed.append(dr.select(value == 0.0, 0.0, value))   # -0 -> +0, as 0 + v
+        # -0 -> +0 (as the film's 0 + v) and denormals -> 0: whether a denormal survives depends
+        # on the flush-to-zero mode of the thread that ran the kernel (a process with another
+        # thread count gave another image); see localshade.local.render.flush_denormals
+        developed.append(dr.select(dr.abs(value) < MIN_NORMAL, 0.0, value))
     return developed

@@ -29,7 +29,8 @@ reading the local scene description built once per render by
      - boolean
      - at 1 spp with a box filter, write the developed image straight from the sampling kernel
        instead of through the film's image block (``false``; :func:`~localshade.local.render.make_local_integrator`
-       turns it on).  The result is bit-identical to Mitsuba's film at 1 spp (every pixel receives
+       turns it on).  The result is bit-identical to Mitsuba's film at 1 spp, denormals aside (written
+       as 0 by both of localshade's paths: :func:`~localshade.local.render.flush_denormals`) (every pixel receives
        one sample of weight 1, so the film computes ``(0 + v) / 1``); it skips one atomic add per
        channel per sample, the clearing of the film storage and the develop pass, which for the
        23+ channels of a local render cost more than the shading.  The film's own storage is

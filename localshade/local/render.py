@@ -124,6 +124,21 @@ def pass_seed(seed: int, i: int) -> int:
     return (int(seed) + i * PASS_SEED_STRIDE) % (1 << 32)
 
 
+def flush_denormals(planes: np.ndarray) -> np.ndarray:
+    """Set float32 denormals (|x| < 2⁻¹²⁶) to 0 in place and return ``planes``.
+
+    Whether a denormal survives a kernel depends on the flush-to-zero mode of the thread that ran
+    it, and Dr.Jit's thread count differs between a process-pool worker and the main process: a
+    study cell rendered with ``--jobs 2`` differed from ``--jobs 1`` in a few specular values of
+    ~1e-43.  Radiance that small is zero for every purpose, so both renderers write it as 0 and
+    the output is the same bit for bit whatever ran it.  (The 1-spp film bypass does the same on
+    the device: :data:`localshade.local.film_bypass.MIN_NORMAL`.)
+    """
+    bits = planes.view(np.uint32)
+    planes[(bits & np.uint32(0x7F800000)) == 0] = 0.0
+    return planes
+
+
 def check_finite(frame: Frame, label: str) -> None:
     """Raise :class:`InputError` if a radiance channel (beauty or a colour layer) holds inf/NaN.
 
@@ -275,7 +290,7 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
         channel_names = [st[i].name for i in range(len(st))]
     if len(channel_names) != shape[2]:
         raise RuntimeError(f"film has {shape[2]} channels but {len(channel_names)} names")
-    planes = _planes(acc, shape)
+    planes = flush_denormals(_planes(acc, shape))
     frame = Frame({name: planes[i] for i, name in enumerate(channel_names)})
     check_finite(frame, loaded.label)
     return frame
