@@ -2,6 +2,10 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -64,3 +68,18 @@ def uv_sphere_mesh(mi, segments, *, bsdf=None, name="ball", radius=1.0, center=(
     p.update()
     m.set_id(name)
     return m, pos, faces
+
+
+def interrupt_cli(args, cwd, delay: float, *, timeout: float = 180):
+    """Run ``python -m localshade ARGS`` in ``cwd``, send it SIGINT after ``delay`` seconds;
+    return (exit status, stderr).  (Tests import it: ``from conftest import interrupt_cli``.)"""
+    p = subprocess.Popen([sys.executable, "-m", "localshade", *args], cwd=cwd, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    time.sleep(delay)
+    p.send_signal(signal.SIGINT)
+    try:
+        _, err = p.communicate(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        raise
+    return p.returncode, err

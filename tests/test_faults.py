@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+from conftest import interrupt_cli
+
 SCENE = """<scene version="3.0.0">
   <sensor type="perspective">
     <float name="fov" value="40"/>
@@ -360,16 +362,7 @@ def test_options_anywhere_and_variant_after_the_subcommand(work):
 # ---- Ctrl-C during start-up and kill -9 ------------------------------------------------------------
 
 def _sigint_at(args, cwd, delay):
-    p = subprocess.Popen([sys.executable, "-m", "localshade", *args], cwd=cwd, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    time.sleep(delay)
-    p.send_signal(signal.SIGINT)
-    try:
-        _, err = p.communicate(timeout=120)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        raise
-    return p.returncode, err
+    return interrupt_cli(args, cwd, delay, timeout=120)
 
 
 @pytest.mark.parametrize("delay", [0.15, 0.2, 0.3, 0.5, 0.8, 1.5])

@@ -10,6 +10,8 @@ import time
 
 import numpy as np
 import pytest
+
+from conftest import interrupt_cli
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -131,16 +133,7 @@ BIG_SCENE = """<scene version="3.0.0">
 
 
 def _interrupt(args, cwd, wait=6.0):
-    p = subprocess.Popen([sys.executable, "-m", "localshade", *args], cwd=cwd, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    time.sleep(wait)
-    p.send_signal(signal.SIGINT)
-    try:
-        _, err = p.communicate(timeout=180)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        raise
-    return p.returncode, err
+    return interrupt_cli(args, cwd, wait)
 
 
 def _partial_files(root):
