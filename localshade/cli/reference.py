@@ -40,5 +40,5 @@ def run(args) -> int:
     write_exr(out, frame, compression=args.compression)
     w, h = frame.size
     print(f"wrote {out} ({w}x{h}, {frame.attributes['spp']} spp, {args.integrator}, layers: "
-          f"{', '.join(l or 'RGBA' for l in frame.layers())})")
+          f"{', '.join(l or ','.join(frame.layer_channels('')) for l in frame.layers())})")
     return 0
