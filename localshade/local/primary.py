@@ -37,7 +37,7 @@ class PrimarySamples:
     width: int
     height: int
     spp: int
-    #: samples that hit a shape, per pixel (H×W int64)
+    #: samples that hit a shape, per pixel (H×W int64; bool for a 1-spp render read off its film)
     hits: np.ndarray
     #: nearest camera-space z of a hitting sample (H×W float32, ``inf`` where none hit)
     z_near: np.ndarray
@@ -55,6 +55,8 @@ class PrimarySamples:
     @property
     def coverage(self) -> np.ndarray:
         """Fraction of the pixel's samples that hit a shape, H×W float32."""
+        if self.spp == 1:
+            return self.hits.astype(np.float32)
         return (self.hits / float(self.spp)).astype(np.float32)
 
 
@@ -311,6 +313,6 @@ def from_one_sample(frame, sensor) -> PrimarySamples:
     z = sum(frame.channels[f"P.{c}"] * np.float32(row[i]) for i, c in enumerate("XYZ")) + np.float32(row[3])
     z = np.where(hit, z, np.float32(np.inf))
     empty = (np.zeros(0, np.int64),) * 3
-    return PrimarySamples(width=w, height=h, spp=1, hits=hit.astype(np.int64), z_near=z, t_sum=t,
+    return PrimarySamples(width=w, height=h, spp=1, hits=hit, z_near=z, t_sum=t,
                           object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
                           objects=empty, materials=empty)
