@@ -62,6 +62,18 @@ def renders(monkeypatch) -> list:
     return calls
 
 
+def _fail_reference_of(monkeypatch, scene_name: str, message: str) -> None:
+    """Make the reference service raise ``RuntimeError(message)`` for the scene ``scene_name``
+    (as Mitsuba does for a bump map over a checkerboard), and render the others."""
+    real = service.render
+
+    def failing(request, loaded=None):
+        if request.scene.name == scene_name:
+            raise RuntimeError(message)
+        return real(request, loaded)
+    monkeypatch.setattr(service, "render", failing)
+
+
 def _check(capsys, *args) -> tuple[int, str, str]:
     rc = main(["check", *map(str, args)])
     out, err = capsys.readouterr()
@@ -296,14 +308,7 @@ def test_bad_override_refuses_the_suite_before_rendering(suite, cache, tmp_path,
 def test_case_that_raises_is_an_error_record(suite, cache, tmp_path, capsys, monkeypatch):
     """A reference Mitsuba cannot render (e.g. a bump map over a checkerboard) is an error record:
     the other case still runs, JUnit has <error>, the JSON says why, the exit status is 2."""
-    real = service.render
-
-    def failing(request, loaded=None):
-        if request.scene.name == "spot_sun.xml":
-            raise RuntimeError("eval_1_grad(): not implemented!\nmore lines")
-        return real(request, loaded)
-
-    monkeypatch.setattr(service, "render", failing)
+    _fail_reference_of(monkeypatch, "spot_sun.xml", "eval_1_grad(): not implemented!\nmore lines")
     junit, js = tmp_path / "out.xml", tmp_path / "out.json"
     rc, out, err = _check(capsys, suite, "--cache", cache, "--junit", junit, "--json", js)
     assert rc == 2
@@ -634,14 +639,7 @@ def test_suggest_limits_keeps_errored_cases_and_checks_options_first(suite, cach
     assert rc == 2 and ">= 1" in err and not renders and not (tmp_path / "s.toml").exists()
     rc, _, err = _check(capsys, suite, "--cache", cache, "--suggest-limits", tmp_path / "s.txt")
     assert rc == 2 and ".toml" in err and not renders
-    real = service.render
-
-    def failing(request, loaded=None):
-        if request.scene.name == "spot_sun.xml":
-            raise RuntimeError("eval_1_grad(): not implemented!")
-        return real(request, loaded)
-
-    monkeypatch.setattr(service, "render", failing)
+    _fail_reference_of(monkeypatch, "spot_sun.xml", "eval_1_grad(): not implemented!")
     text = suite.read_text()
     out_toml = tmp_path / "s.toml"
     rc, out, _ = _check(capsys, suite, "--cache", cache, "--suggest-limits", out_toml)
