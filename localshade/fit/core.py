@@ -206,7 +206,7 @@ class Objective:
             ch = integ.render_channels(loaded.scene, loaded.sensor, seed=self.seed + k * PASS_SEED_STRIDE, spp=1)
             if ch is None:
                 raise UnsupportedError(loaded.label, "fit needs the integrator's 1-spp film-bypass path "
-                                                     f"(LLVM variant, box filter, RGB(A) HDR film); variant {mi.variant()}")
+                                                     f"(a JIT variant, box filter, RGB(A) HDR film); variant {mi.variant()}")
             at = {name: ch[len(ch) - len(aov) + i] for i, name in enumerate(aov)}
             if scale is None:
                 rgb = ch[:3]
@@ -275,7 +275,7 @@ def fit_scene(scene=None, model: LocalModel | None = None, *, params=DEFAULT_PAR
     InputError
         Bad settings, unknown ids, or nothing to fit.
     UnsupportedError
-        A render setup without the 1-spp film-bypass path (non-LLVM variant, another film).
+        A render setup without the 1-spp film-bypass path (the scalar variant, another filter or film).
     """
     import drjit as dr
     import mitsuba as mi

@@ -21,11 +21,12 @@ import mitsuba as mi  # noqa: E402
 
 
 def applies(sensor, spp) -> bool:
-    """True where :func:`developed_channels` reproduces Mitsuba's film bit for bit: 1 spp, an
-    LLVM RGB variant, an ``hdrfilm`` with a box filter, no border, RGB(A) pixels."""
+    """True where :func:`developed_channels` reproduces Mitsuba's film bit for bit: 1 spp, a JIT
+    RGB variant (``llvm_*`` or ``cuda_*``: both run the same wavefront ``SamplingIntegrator::render``),
+    an ``hdrfilm`` with a box filter, no border, RGB(A) pixels."""
     film = sensor.film()
     n = int(spp) if spp else int(sensor.sampler().sample_count())
-    return (n == 1 and mi.variant().startswith("llvm") and mi.is_rgb
+    return (n == 1 and dr.is_jit_v(mi.Float) and mi.is_rgb
             and film.class_name() == "HDRFilm" and film.rfilter().is_box_filter()
             and not film.sample_border()
             and not mi.has_flag(film.flags(), mi.FilmFlags.Special)
