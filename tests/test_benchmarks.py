@@ -162,13 +162,20 @@ def test_film_bypass_is_bit_identical_to_mitsubas_film(mi):
                 assert np.array_equal(_bits(np.array(p).reshape(ref.shape[:2])), _bits(ref[..., k])), (name, k)
         # the Frame of render_local (planar path) equals one made from Mitsuba's film tensor
         frame = render_local(None, model, loaded=loaded, seed=5)
+        via_film = make_local_integrator(model)     # as render_local's (no per-light layers)
+        via_film.bypass_film = False
         names = ["R", "G", "B", "A"] + via_film.aov_names()
         via_film.render_channels = None            # render_frame: take the film-tensor path
-        old = render_frame(loaded, via_film, seed=5, channel_names=names)
-        # render_local's post-processing (A, Z, unit N, P: docs/exr-layers.md), applied alike
-        from localshade.local.render import _compositing_layers, _drop_empty_emission
-        _drop_empty_emission(old)
-        _compositing_layers(old, loaded, seed=5, per_light=False, cryptomatte=False)
+        from localshade.local.primary import world_to_camera
+        from localshade.local.render import EMPTY_LAYERS, _compositing_layers
+        old = render_frame(loaded, via_film, seed=5, channel_names=names, drop_if_zero=EMPTY_LAYERS)
+        # render_local's post-processing (A, Z, unit N, P: docs/exr-layers.md), here in NumPy
+        # (render_local makes A and Z in the render kernel and its checks there)
+        assert "depth.Z" in old.channels and "Z" not in old.channels
+        _compositing_layers(old, loaded, seed=5, per_light=False, cryptomatte=False,
+                            cam=world_to_camera(loaded.sensor))
+        assert list(frame.channels) == list(old.channels), name
+        assert frame.attributes["worldToNDC"] == old.attributes["worldToNDC"]
         for ch, arr in frame.channels.items():
             assert np.array_equal(_bits(arr), _bits(old.channels[ch])), (name, ch)
         dr.sync_thread()

@@ -89,8 +89,9 @@ runtime.init()  # Mitsuba types below need the variant set (and libLLVM found) f
 import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
 
-from localshade.local import config, film_bypass
+from localshade.local import config, constants, film_bypass
 from localshade.local.config import LocalModel
+from localshade.local.constants import opaque
 from localshade.local.description import LocalScene
 from localshade.local.light_loop import light_loop, pack_lights
 from localshade.local.shading import eval_points, light_terms, orient
@@ -209,7 +210,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
             dr.sync_thread()
         return result
 
-    def render_channels(self, scene, sensor=0, seed=0, spp=0):
+    def render_channels(self, scene, sensor=0, seed=0, spp=0, post=None):
         """Render one sample per pixel; return the developed film channels as planar arrays.
 
         The channels are those of :meth:`render`'s tensor (``R, G, B, [A]``, then
@@ -218,13 +219,21 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         apply (spp > 1, another filter or film; see ``bypass_film``): then call :meth:`render`.
         A caller that wants one array per channel (a Frame) saves the transposition of the
         interleaved tensor, which at 1024² costs more than the render.
+
+        ``post``, when given, maps that list of (still unevaluated) channels to what is returned
+        instead, any Dr.Jit pytree (e.g. a dict of channels, some dropped or replaced): whatever it
+        computes from the channels is evaluated with them, in the render kernel
+        (:func:`localshade.local.render.render_frame` derives the compositing ``A``/``Z`` and its
+        checks there).
         """
         s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
         self.prepare(scene, s)
         if not film_bypass.applies(s, spp):
             return None
         channels = film_bypass.developed_channels(self, scene, s, seed)
-        dr.eval(*channels)
+        if post is not None:
+            channels = post(channels)
+        dr.eval(channels)
         dr.sync_thread()
         return channels
 
@@ -233,6 +242,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
 
     # ---- per-sample evaluation, in stages ------------------------------------------------
     def sample(self, scene, sampler, ray, medium=None, active=True):
+        constants.new_kernel()       # a new kernel: each opaque input is its own array
         model = self.model
         active = mi.Bool(active)
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
@@ -302,7 +312,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         model = self.model
         if model.ambient != "constant":
             return mi.Color3f(0.0)
-        ia = dr.opaque(mi.Color3f, self.desc.ambient) + model.ambient_intensity
+        ia = opaque(mi.Color3f, self.desc.ambient) + model.ambient_intensity
         ka = mat.kd if model.ambient_ka == "diffuse" else mat.kd + mat.ks
         return dr.select(lit, INV_PI * ka * ia, 0.0)
 
@@ -334,9 +344,9 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
             vis = mi.Bool(lit)
             if model.shadows:
                 if light.kind == "directional":
-                    shadow_ray = si.spawn_ray(-dr.opaque(mi.Vector3f, light.direction))
+                    shadow_ray = si.spawn_ray(-opaque(mi.Vector3f, light.direction))
                 else:
-                    target = dr.opaque(mi.Point3f, light.position)
+                    target = opaque(mi.Point3f, light.position)
                     shadow_ray = si.spawn_ray_to(target)
                     if light.radius > 0.0:  # stop at the spherical emitter's surface
                         shadow_ray.maxt *= dr.maximum(1.0 - light.radius / dr.norm(target - si.p), 0.0)

@@ -18,9 +18,10 @@ Flaps (seed): the light reaches P only where :math:`P_h · N_i ≥ 0` for every 
 :math:`N_i = (A, B, C, D)`, :math:`P_h = (x, y, z, 1)`.
 
 Every per-light number (position, direction, intensity, attenuation constants, cone angles, flap
-planes) enters the kernel through :func:`drjit.opaque`, not as a literal: a study that sweeps a
-light's intensity, position or attenuation then reuses one compiled kernel instead of compiling
-one per value.  Derived constants (cosines of the cone angles, ``1/(δ - beam_width)``) are still
+planes) enters the kernel through :func:`drjit.opaque` (made once per value:
+:func:`localshade.local.constants.opaque`), not as a literal: a study that sweeps a light's
+intensity, position or attenuation then reuses one compiled kernel instead of compiling one per
+value.  Derived constants (cosines of the cone angles, ``1/(δ - beam_width)``) are still
 computed in Python, in double precision, exactly as before, and only then made opaque, so the
 values in the kernel are unchanged.  Model settings (``warn_exponent``: ``dr.power`` with a
 Python number takes a different code path) stay literals.
@@ -38,6 +39,7 @@ import drjit as dr  # noqa: E402
 import mitsuba as mi  # noqa: E402
 
 from localshade.local.config import LocalModel
+from localshade.local.constants import opaque
 from localshade.local.description import Light
 
 
@@ -51,7 +53,7 @@ class LightSample:
 
 def _opaque(x: float) -> mi.Float:
     """A per-light scalar as a kernel input rather than a literal (see the module notes)."""
-    return dr.opaque(mi.Float, float(x))
+    return opaque(mi.Float, float(x))
 
 
 def attenuation(d, constants, *, clamp: bool = True):
@@ -89,7 +91,7 @@ def projection(light: Light, from_light, position, active) -> mi.Color3f:
     ``to_world``), :math:`u = ½ + ½\\,x/(z\\tan δ)`, :math:`v = ½ + ½\\,y/(z\\tan δ)`, and the
     texture is evaluated there, only where the falloff is non-zero (elsewhere 0).
     """
-    rows = [dr.opaque(mi.Vector3f, r) for r in light.to_local]
+    rows = [opaque(mi.Vector3f, r) for r in light.to_local]
     x, y, z = (dr.dot(r, from_light) for r in rows)
     uv_factor = _opaque(math.tan(math.radians(light.cutoff_deg)))
     si = dr.zeros(mi.SurfaceInteraction3f)
@@ -110,22 +112,22 @@ def flap_mask(p, planes) -> mi.Bool:
 
 def sample_light(light: Light, p: mi.Point3f, model: LocalModel) -> LightSample:
     """Evaluate ``light`` at points ``p``."""
-    I = dr.opaque(mi.Color3f, light.intensity)
+    I = opaque(mi.Color3f, light.intensity)
     if light.kind == "directional":
-        to_light = -dr.opaque(mi.Vector3f, light.direction)
+        to_light = -opaque(mi.Vector3f, light.direction)
         received = I
     else:
-        position = dr.opaque(mi.Point3f, light.position)
+        position = opaque(mi.Point3f, light.position)
         delta = position - p
         dist = dr.norm(delta)
         to_light = delta / dist
         received = I * attenuation(dist, light.attenuation, clamp=model.attenuation_clamp)
         if light.kind == "spot":
-            received *= spot_falloff(dr.dot(-to_light, dr.opaque(mi.Vector3f, light.direction)), light, model)
+            received *= spot_falloff(dr.dot(-to_light, opaque(mi.Vector3f, light.direction)), light, model)
             if light.texture is not None:
                 received *= projection(light, -to_light, position, received != 0.0)
         if light.normal is not None:  # a point standing in for an area emitter: I(θ) = I·cosθ
-            received *= dr.maximum(dr.dot(dr.opaque(mi.Vector3f, light.normal), -to_light), 0.0)
+            received *= dr.maximum(dr.dot(opaque(mi.Vector3f, light.normal), -to_light), 0.0)
     if light.flaps:
         received = dr.select(flap_mask(p, light.flaps), received, 0.0)
     return LightSample(to_light=to_light, intensity=received)

@@ -90,22 +90,28 @@ def world_to_camera(sensor) -> np.ndarray:
     return np.diag([-1.0, 1.0, 1.0, 1.0]) @ np.linalg.inv(to_world)
 
 
-def camera_to_ndc(sensor) -> np.ndarray:
+def camera_to_ndc(sensor, cam: np.ndarray | None = None) -> np.ndarray:
     """The 4×4 camera → NDC projection (column vectors; divide by w) of a Mitsuba sensor.
 
     NDC as OpenEXR's ``worldToNDC`` (and RenderMan): (0, 0) is the top-left and (1, 1) the
     bottom-right corner of the display window, +y down; NDC z is 0 at the near and 1 at the far
     clip plane.  Read off Mitsuba's own rays (central aperture sample) at three film positions,
-    so field of view, aspect ratio and principal-point offsets are Mitsuba's.
+    so field of view, aspect ratio and principal-point offsets are Mitsuba's (the three rays in
+    one launch).  ``cam``: :func:`world_to_camera` of ``sensor``, when the caller has it.
     """
+    import drjit as dr
     import mitsuba as mi
-    cam = world_to_camera(sensor)
+    cam = world_to_camera(sensor) if cam is None else cam
     pts = [(0.25, 0.25), (0.75, 0.25), (0.25, 0.75)]
+    ray, _ = sensor.sample_ray(0.0, 0.0, mi.Point2f([u for u, _ in pts], [v for _, v in pts]), mi.Point2f(0.5, 0.5))
+    dr.eval(ray.o, ray.d)
+    # (a component the same for every ray, e.g. an orthographic direction, has one value)
+    o_all = [np.broadcast_to(np.array(c, dtype=np.float32), (len(pts),)) for c in ray.o]
+    d_all = [np.broadcast_to(np.array(c, dtype=np.float32), (len(pts),)) for c in ray.d]
     rows = []
-    for u, v in pts:
-        ray, _ = sensor.sample_ray(0.0, 0.0, mi.Point2f(u, v), mi.Point2f(0.5, 0.5))
-        o = np.array([ray.o.x[0], ray.o.y[0], ray.o.z[0], 1.0])
-        d = np.array([ray.d.x[0], ray.d.y[0], ray.d.z[0], 0.0])
+    for k in range(len(pts)):
+        o = np.array([o_all[0][k], o_all[1][k], o_all[2][k], 1.0])
+        d = np.array([d_all[0][k], d_all[1][k], d_all[2][k], 0.0])
         rows.append(((cam @ o)[:3], (cam @ d)[:3]))
     params = mi.traverse(sensor)
     near = float(params["near_clip"]) if "near_clip" in params else 1e-2
@@ -271,9 +277,29 @@ def check_registered(ps: PrimarySamples, depth_t: np.ndarray, *, label: str = "<
     return n_bad
 
 
-def finish_frame(frame, ps: PrimarySamples, sensor) -> None:
+def finish_frame(frame, ps: PrimarySamples | None, sensor, *, cam: np.ndarray | None = None) -> None:
     """Replace the film-averaged ``A``, ``N``, ``P`` by compositing values and add ``Z`` and the
-    camera matrices (see ``docs/exr-layers.md``)."""
+    camera matrices (see ``docs/exr-layers.md``).
+
+    ``ps`` None: the frame's ``A`` and ``Z`` are already these values (:func:`one_sample_planes`
+    made them in the render kernel); only the attributes are added.  ``cam``:
+    :func:`world_to_camera` of ``sensor``, when the caller has it.
+    """
+    if ps is not None:
+        _compositing_planes(frame, ps)
+    cam = world_to_camera(sensor) if cam is None else cam
+    ndc = camera_to_ndc(sensor, cam) @ cam
+    # Imath's M44f multiplies row vectors (p' = p·M): the transpose of the column-vector matrix
+    frame.attributes["worldToCamera"] = cam.T.astype(np.float32).tolist()
+    frame.attributes["worldToNDC"] = ndc.T.astype(np.float32).tolist()
+    frame.attributes["alpha"] = ("A = fraction of the pixel's samples that hit a surface (0 where only the "
+                                 "environment is seen; its radiance stays in R,G,B and emission)")
+    frame.attributes["depth"] = (f"Z = nearest camera-space z of the pixel's hitting samples (scene units); "
+                                 f"{BACKGROUND_DEPTH:g} where none hit")
+
+
+def _compositing_planes(frame, ps: PrimarySamples) -> None:
+    """``A``, ``Z`` from ``ps``; ``N`` renormalised and ``P`` the mean of the hitting samples."""
     cov = ps.coverage
     frame.channels["A"] = cov
     covered = ps.hits > 0
@@ -288,27 +314,19 @@ def finish_frame(frame, ps: PrimarySamples, sensor) -> None:
             p = frame.channels[f"P.{c}"].astype(np.float64) * ps.spp
             frame.channels[f"P.{c}"] = np.divide(p, ps.hits, out=np.zeros_like(p), where=covered).astype(np.float32)
     frame.channels["Z"] = np.where(covered, ps.z_near, np.float32(BACKGROUND_DEPTH)).astype(np.float32)
-    cam = world_to_camera(sensor)
-    ndc = camera_to_ndc(sensor) @ cam
-    # Imath's M44f multiplies row vectors (p' = p·M): the transpose of the column-vector matrix
-    frame.attributes["worldToCamera"] = cam.T.astype(np.float32).tolist()
-    frame.attributes["worldToNDC"] = ndc.T.astype(np.float32).tolist()
-    frame.attributes["alpha"] = ("A = fraction of the pixel's samples that hit a surface (0 where only the "
-                                 "environment is seen; its radiance stays in R,G,B and emission)")
-    frame.attributes["depth"] = (f"Z = nearest camera-space z of the pixel's hitting samples (scene units); "
-                                 f"{BACKGROUND_DEPTH:g} where none hit")
 
 
-def from_one_sample(frame, sensor) -> PrimarySamples:
+def from_one_sample(frame, sensor, *, cam: np.ndarray | None = None) -> PrimarySamples:
     """:class:`PrimarySamples` of a 1-spp render read off its own film (no second pass).
 
     With one sample per pixel the film holds the sample itself: it hit iff its ray length
     ``depth.Z`` is > 0 (a hit has t > 0), and its camera z is that of ``P``.  No id counts.
+    (:func:`one_sample_planes` computes the same ``A`` and ``Z`` in the render kernel.)
     """
     t = frame.channels["depth.Z"]
     h, w = t.shape
     hit = t > 0
-    row = world_to_camera(sensor)[2]             # camera z = row 2 of world→camera, applied to P
+    row = (world_to_camera(sensor) if cam is None else cam)[2]   # camera z = row 2 of world→camera, applied to P
     # float32 products of float32 P (as the film holds it) with the row's float64 entries rounded
     z = sum(frame.channels[f"P.{c}"] * np.float32(row[i]) for i, c in enumerate("XYZ")) + np.float32(row[3])
     z = np.where(hit, z, np.float32(np.inf))
@@ -316,3 +334,29 @@ def from_one_sample(frame, sensor) -> PrimarySamples:
     return PrimarySamples(width=w, height=h, spp=1, hits=hit, z_near=z, t_sum=t,
                           object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
                           objects=empty, materials=empty)
+
+
+def one_sample_planes(channels: dict, cam: np.ndarray) -> dict:
+    """:func:`from_one_sample` + :func:`finish_frame`'s ``A`` and ``Z`` on the device, for the
+    developed channels of a 1-spp render (a dict name → ``mi.Float``, not yet evaluated: the
+    planes are computed in the render kernel).
+
+    Returns the dict with ``A`` = 1 where the sample hit (``depth.Z`` > 0), else 0, ``Z`` = its
+    camera-space z (:data:`BACKGROUND_DEPTH` where none hit) appended, and ``depth.Z`` removed.
+    Bit for bit the NumPy values: the same float32 products of ``P`` with the float32-rounded
+    row of ``cam`` (:func:`world_to_camera`), added in the same order (Dr.Jit fuses nothing into
+    an FMA unless asked), and ``+0`` where NumPy's ``sum`` (which starts from ``0``) gives ``+0``
+    for an exact zero.  The row enters as opaque values: a camera that moves compiles nothing.
+    """
+    import drjit as dr
+    import mitsuba as mi
+    from localshade.local.constants import opaque
+    out = dict(channels)
+    t = out.pop("depth.Z")
+    hit = t > 0.0
+    r = [opaque(mi.Float, float(np.float32(x))) for x in cam[2]]
+    z = out["P.X"] * r[0] + out["P.Y"] * r[1] + out["P.Z"] * r[2] + r[3]
+    z = dr.select(z == 0.0, 0.0, z)
+    out["A"] = dr.select(hit, mi.Float(1.0), mi.Float(0.0))
+    out["Z"] = dr.select(hit, z, float(np.float32(BACKGROUND_DEPTH)))
+    return out

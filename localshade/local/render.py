@@ -234,10 +234,15 @@ def _elapsed(desc: str, enabled: bool, *, after: float = 2.0, every: float = 1.0
 
 
 def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bool = False,
-                 channel_names: list[str] | None = None, desc: str = "render") -> Frame:
+                 channel_names: list[str] | None = None, desc: str = "render", planar=None,
+                 drop_if_zero: tuple = ()) -> Frame:
     """Render ``loaded`` with ``integrator`` over the pass schedule; return the developed Frame.
 
-    Channels: the film's ``R,G,B,A`` then the integrator's AOVs, in the film's order.
+    Channels: the film's ``R,G,B,A`` then the integrator's AOVs, in the film's order, less each
+    group of channel names in ``drop_if_zero`` whose channels are all zero.  ``planar``, when
+    given, is applied on the 1-spp planar path only (:func:`_render_planar`: an integrator with
+    ``render_channels``) to the developed channels, a dict name → ``mi.Float``, inside the
+    render kernel; the Frame holds the dict it returns (its ``Z`` tells a caller it ran).
     """
     import drjit as dr
     import mitsuba as mi
@@ -245,11 +250,10 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     if len(schedule) == 1 and channel_names is not None:
         with _interrupts() as interrupted, _mitsuba_errors(loaded), _elapsed(desc, progress):
             frame = _render_planar(loaded, integrator, spp=schedule[0], seed=pass_seed(seed, 0),
-                                   channel_names=channel_names)
+                                   channel_names=channel_names, planar=planar, drop_if_zero=drop_if_zero)
         if interrupted or integrator.should_stop():
             raise KeyboardInterrupt
         if frame is not None:
-            check_finite(frame, loaded.label)
             return frame
     # Passes accumulate on the device, in float64 when there are several (the same float32 ->
     # float64 conversions, sums in pass order, division and rounding to float32 as NumPy did on
@@ -293,6 +297,10 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     planes = flush_denormals(_planes(acc, shape))
     frame = Frame({name: planes[i] for i, name in enumerate(channel_names)})
     check_finite(frame, loaded.label)
+    for group in drop_if_zero:
+        if all(not np.any(frame.channels[c]) for c in group):
+            for c in group:
+                del frame.channels[c]
     return frame
 
 
@@ -309,24 +317,59 @@ def _planes(values, shape):
     return np.array(planar, dtype=np.float32).reshape(c, h, w)
 
 
-def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, channel_names: list[str]):
+def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, channel_names: list[str],
+                   planar=None, drop_if_zero: tuple = ()):
     """One pass through ``integrator.render_channels`` (one array per channel), or None.
 
     Integrators that can deliver planar channels (the local integrator at 1 spp) skip the
     interleaved film tensor and its transposition into a Frame's per-channel arrays, which at
     1024² with ~27 channels cost several times the render itself.  Same values, bit for bit.
+
+    The checks :func:`render_frame` makes on a Frame (:func:`check_finite`, ``drop_if_zero``)
+    are made here in the render kernel, as one bit each of a per-pixel word OR-reduced into a
+    single value by atomics (:func:`drjit.reduce`, symbolic mode; integer OR is exact in any
+    order): no pass over the channels afterwards.  Only a non-finite beauty runs the full
+    :func:`check_finite`, which names the layers.
     """
+    import drjit as dr
+    import mitsuba as mi
     render_channels = getattr(integrator, "render_channels", None)
     if render_channels is None:
         return None
-    planes = render_channels(loaded.scene, loaded.sensor, seed=seed, spp=spp)
-    if planes is None:
+
+    def post(channels):
+        if len(channel_names) != len(channels):
+            raise RuntimeError(f"film has {len(channels)} channels but {len(channel_names)} names")
+        named = dict(zip(channel_names, channels))
+        beauty = [named[c] for c in "RGB" if c in named]
+        if planar is not None:
+            named = planar(named)
+        word = mi.UInt32(0)
+        if len(beauty) == 3:        # bit 0: a non-finite beauty value
+            finite = dr.isfinite(beauty[0]) & dr.isfinite(beauty[1]) & dr.isfinite(beauty[2])
+            word = dr.select(finite, word, 1)
+        for i, group in enumerate(drop_if_zero):      # bit i + 1: something non-zero in the group
+            nonzero = mi.Bool(False)
+            for c in group:
+                nonzero |= named[c] != 0.0
+            word |= dr.select(nonzero, mi.UInt32(2 << i), 0)
+        return named, dr.reduce(dr.ReduceOp.Or, word, mode="symbolic")
+
+    out = render_channels(loaded.scene, loaded.sensor, seed=seed, spp=spp, post=post)
+    if out is None:
         return None
-    if len(channel_names) != len(planes):
-        raise RuntimeError(f"film has {len(planes)} channels but {len(channel_names)} names")
+    named, word = out
+    word = int(word[0])
     w, h = (int(x) for x in loaded.sensor.film().crop_size())
     # zero-copy views of the evaluated device arrays on the LLVM backend (numpy keeps them alive)
-    return Frame({name: np.asarray(p, dtype=np.float32).reshape(h, w) for name, p in zip(channel_names, planes)})
+    frame = Frame({name: np.asarray(p, dtype=np.float32).reshape(h, w) for name, p in named.items()})
+    if word & 1 or not all(c in frame.channels for c in "RGB"):
+        check_finite(frame, loaded.label)
+    for i, group in enumerate(drop_if_zero):
+        if not word & (2 << i):
+            for c in group:
+                del frame.channels[c]
+    return frame
 
 
 def provenance(loaded: LoadedScene, *, seed: int, renderer: str, settings: dict) -> dict:
@@ -383,20 +426,29 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     if before_render is not None:
         before_render(integ)
     names = ["R", "G", "B", "A"] + integ.aov_names()
-    frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local")
-    _drop_empty_emission(frame)
+    from localshade.local import primary
+    cam = primary.world_to_camera(loaded.sensor)          # once per render
+    # at 1 spp the film holds the sample itself: coverage and Z are made in the render kernel
+    planar = (lambda named: primary.one_sample_planes(named, cam)) if loaded.spp == 1 and not cryptomatte else None
+    frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local",
+                         planar=planar, drop_if_zero=EMPTY_LAYERS)
     frame.attributes.update(provenance(loaded, seed=seed, renderer=renderer,
                                        settings={"model": model.to_dict(), "per_light": per_light,
                                                  "unsupported": unsupported}))
     frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
     # how each object is reproduced (docs/design.md §6): read back by compare, ladder, check
     frame.attributes["departures"] = desc.departures.to_json()
-    _compositing_layers(frame, loaded, seed=seed, per_light=per_light, cryptomatte=cryptomatte)
+    _compositing_layers(frame, loaded, seed=seed, per_light=per_light, cryptomatte=cryptomatte, cam=cam)
     return frame
 
 
+#: channel groups a local render drops when all zero: ``emission`` is kept only where something
+#: emissive is seen, ``mask`` only where an unsupported material is
+EMPTY_LAYERS = (("emission.R", "emission.G", "emission.B"), ("mask.Y",))
+
+
 def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_light: bool,
-                        cryptomatte: bool) -> None:
+                        cryptomatte: bool, cam: np.ndarray) -> None:
     """Turn the film-averaged data layers into what compositors read (``docs/exr-layers.md``).
 
     From the render's own camera samples (:func:`localshade.local.primary.primary_samples`,
@@ -404,12 +456,16 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
     ``A`` = fraction of samples that hit a surface; ``Z`` = nearest camera-space depth
     (:data:`~localshade.local.primary.BACKGROUND_DEPTH` where none hit) replacing ``depth.Z``;
     ``N`` renormalised to unit length; ``P`` the mean over the hitting samples; the camera
-    matrices; and, on request, Cryptomatte object and material layers.
+    matrices (``cam`` = :func:`~localshade.local.primary.world_to_camera`); and, on request,
+    Cryptomatte object and material layers.  At 1 spp on the planar path ``A`` and ``Z`` come
+    from the render kernel already (:func:`~localshade.local.primary.one_sample_planes`).
     """
     from localshade.io import cryptomatte as crypto
     from localshade.local import primary
-    if loaded.spp == 1 and not cryptomatte:
-        ps = primary.from_one_sample(frame, loaded.sensor)          # the film holds the sample itself
+    if "Z" in frame.channels and "depth.Z" not in frame.channels:
+        ps = None                                                   # made in the render kernel
+    elif loaded.spp == 1 and not cryptomatte:
+        ps = primary.from_one_sample(frame, loaded.sensor, cam=cam)  # the film holds the sample itself
         frame.channels.pop("depth.Z")                               # (so nothing to check it against)
     else:
         ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
@@ -417,7 +473,7 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
         mismatched = primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
         if mismatched:
             frame.attributes["primary_mismatch_pixels"] = mismatched
-    primary.finish_frame(frame, ps, loaded.sensor)
+    primary.finish_frame(frame, ps, loaded.sensor, cam=cam)
     if per_light and any(name.startswith("light_") for name in frame.channels):
         frame.attributes["layers_sum"] += "; R,G,B = ambient + emission + sum of light_* (diffuse + specular per light)"
     if cryptomatte:
@@ -428,12 +484,3 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
                                             total_weight=ps.spp)
             frame.channels.update(channels)
             frame.attributes.update(attrs)
-
-
-def _drop_empty_emission(frame: Frame) -> None:
-    """Keep the ``emission`` layer only where something emissive is seen."""
-    if all(not np.any(frame.channels[f"emission.{c}"]) for c in "RGB"):
-        for c in "RGB":
-            del frame.channels[f"emission.{c}"]
-    if not np.any(frame.channels["mask.Y"]):
-        del frame.channels["mask.Y"]
