@@ -329,7 +329,8 @@ def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, chan
     are made here in the render kernel, as one bit each of a per-pixel word OR-reduced into a
     single value by atomics (:func:`drjit.reduce`, symbolic mode; integer OR is exact in any
     order): no pass over the channels afterwards.  Only a non-finite beauty runs the full
-    :func:`check_finite`, which names the layers.
+    :func:`check_finite`, which names the layers.  (Symbolic on purpose: Dr.Jit 1.5's *evaluated*
+    OR reduction of a ``UInt32`` array aborts the process on the LLVM backend, "unknown variable".)
     """
     import drjit as dr
     import mitsuba as mi
