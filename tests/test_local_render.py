@@ -102,6 +102,24 @@ def test_attenuation_hand_values(mi, consts, clamp):
     assert v[0] == pytest.approx(want, rel=1e-5)
 
 
+@pytest.mark.parametrize("spp", [1, 4])
+def test_overflow_is_refused_at_any_spp(mi, spp):
+    """Mitsuba's film drops non-finite samples without a word (those pixels develop to 0), so
+    at more than 1 spp an overflowing setting once gave a black image with exit 0.  Every sample
+    of the plane overflows here (1/(1e-50 d²) is inf in float32): the render is refused, and
+    through the film the count is of samples, all of them."""
+    from localshade.errors import InputError
+    scene = plane_scene(mi, {"type": "point", "position": [0, 0, 2], "intensity": {"type": "rgb", "value": 4.0}})
+    scene["sensor"]["sampler"] = {"type": "independent", "sample_count": spp}
+    with pytest.raises(InputError, match="non-finite") as exc:
+        render(mi, scene, sets=["attenuation=1e-50,0,0", "attenuation_clamp=false"], spp=spp)
+    print(exc.value)
+    if spp > 1:     # the ortho camera sees only the plane: every sample of every pixel is inf
+        assert f"in {16 * 16 * spp} sample(s)" in str(exc.value)
+    ok = render(mi, scene, sets=["attenuation=1e-50,0,0"], spp=spp)      # clamped: finite, lit
+    assert np.isfinite(ok.rgb).all() and ok.rgb.min() > 0
+
+
 def test_attenuation_per_light_id(mi):
     scene = plane_scene(mi, {"type": "point", "position": [0, 0, 2], "intensity": {"type": "rgb", "value": 4.0}})
     a = render(mi, scene, sets=["attenuation.lamp=1,0,0"])

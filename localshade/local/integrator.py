@@ -135,6 +135,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         self.desc: LocalScene | None = None
         self._prepared_for = None
         self.label = "<scene>"
+        self._nonfinite = None          # device counter of non-finite samples (film path)
 
     # ---- configuration ----------------------------------------------------------------
     def configure(self, model: LocalModel, *, per_light=None, unsupported=None, label=None):
@@ -199,6 +200,8 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         s = sensor if isinstance(sensor, mi.Sensor) else scene.sensors()[int(sensor)]
         self.prepare(scene, s)
         if not (self.bypass_film and develop and film_bypass.applies(s, spp)):
+            if self._nonfinite is None:
+                self._nonfinite = dr.zeros(mi.UInt32, 1)
             return super().render(scene, sensor, seed, spp, develop, evaluate)
         channels = film_bypass.developed_channels(self, scene, s, seed)
         width, height = (int(x) for x in s.film().crop_size())
@@ -237,6 +240,20 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         dr.sync_thread()
         return channels
 
+    def take_nonfinite_count(self) -> int:
+        """Samples whose radiance was inf/NaN in the film renders since the last call (then 0).
+
+        Mitsuba's film drops such samples without a word (a pixel of them develops to 0), so an
+        overflowing setting would give a black image at more than 1 spp; the count lets
+        :func:`~localshade.local.render.render_frame` refuse the render instead.  (The 1-spp
+        bypass checks its planes directly.)
+        """
+        if self._nonfinite is None:
+            return 0
+        n = int(self._nonfinite[0])
+        self._nonfinite = None
+        return n
+
     # Kept for callers of the former private name (tests, benchmarks).
     _film_bypass_applies = staticmethod(film_bypass.applies)
 
@@ -264,6 +281,9 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
             direct = self._direct_lights(scene, si, points, mat, lit)
             diffuse, specular, per_light = direct.diffuse, direct.specular, direct.per_source
         L = ambient + diffuse + specular + emission
+        if self._nonfinite is not None:          # what the film would silently drop: count it
+            bad = active & ~(dr.isfinite(L[0]) & dr.isfinite(L[1]) & dr.isfinite(L[2]))
+            dr.scatter_reduce(dr.ReduceOp.Add, self._nonfinite, mi.UInt32(1), mi.UInt32(0), bad)
         aovs = self._aovs(si, hit, mat, flip, ambient, diffuse, specular, emission, per_light)
         # alpha as Mitsuba's direct integrator: hits, and every ray when an environment shows
         valid = hit | (scene.environment() is not None and not self.hide)

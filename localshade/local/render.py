@@ -139,6 +139,11 @@ def flush_denormals(planes: np.ndarray) -> np.ndarray:
     return planes
 
 
+#: the end of the message that refuses a non-finite render
+OVERFLOW = (": a setting overflows float32 (e.g. a tiny attenuation with attenuation_clamp=false); "
+            "nothing was written")
+
+
 def check_finite(frame: Frame, label: str) -> None:
     """Raise :class:`InputError` if a radiance channel (beauty or a colour layer) holds inf/NaN.
 
@@ -161,8 +166,7 @@ def check_finite(frame: Frame, label: str) -> None:
         layers = sorted({k.rpartition(".")[0] or "beauty" for k in bad})
         pixels = max(bad.values())
         raise InputError(label, f"the render has non-finite (inf/NaN) values in {pixels} pixel(s) of "
-                                f"{', '.join(layers)}: a setting overflows float32 (e.g. a tiny attenuation "
-                                "with attenuation_clamp=false); nothing was written")
+                                f"{', '.join(layers)}{OVERFLOW}")
 
 
 @contextlib.contextmanager
@@ -288,6 +292,10 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     if multi:
         acc = mi.Float(acc / (len(schedule) if equal else sum(schedule)))
     dr.sync_thread()
+    take = getattr(integrator, "take_nonfinite_count", None)
+    bad = take() if take is not None else 0
+    if bad:           # the film dropped these samples: their pixels would look plausible
+        raise InputError(loaded.label, f"the render has non-finite (inf/NaN) radiance in {bad} sample(s){OVERFLOW}")
     if channel_names is None:
         bmp = loaded.sensor.film().bitmap()
         st = bmp.struct_()
