@@ -295,7 +295,7 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     take = getattr(integrator, "take_nonfinite_count", None)
     bad = take() if take is not None else 0
     if bad:           # the film dropped these samples: their pixels would look plausible
-        raise InputError(loaded.label, f"the render has non-finite (inf/NaN) radiance in {bad} sample(s){OVERFLOW}")
+        raise InputError(loaded.label, f"the render has non-finite (inf/NaN) values in {bad} sample(s){OVERFLOW}")
     if channel_names is None:
         bmp = loaded.sensor.film().bitmap()
         st = bmp.struct_()
