@@ -195,9 +195,11 @@ def _detail(key: str, e: dict) -> str:
     if key == "rss_1m_tris_over_mitsuba":
         k = e["children"]
         tv = "; ".join(f"{r} {_fmt(t['ratio'])}x floor" for r, t in e.get("time_vs_floor", {}).items())
-        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB (aov with 23 channels "
-                f"{k['mitsuba_aov_23']['vmhwm_mib']:.0f} MiB: {_fmt(e['over_mitsuba_same_channels'])}x), "
-                f"{e['triangles']:,} tris; {tv}")
+        op = e.get("output_planes", {})
+        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov_23']['vmhwm_mib']:.0f} MiB ({e.get('channels')} "
+                f"channels each); depth-only aov {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB: "
+                f"{_fmt(e.get('over_depth_only'))}x, local - depth-only {op.get('local_minus_depth_only_mib', 0):.0f} "
+                f"MiB vs planes {op.get('mib', 0):.0f} MiB; {e['triangles']:,} tris; {tv}")
     if key == "cold_compile_256_over_4_lights":
         c = e["compile_ms"]
         ll = e.get("light_loop")

@@ -19,8 +19,12 @@ where it can be) in one run; see :mod:`benchmarks.timing` for the clocks.
                                     with as many float32 channels, each writing its EXR.
                                     Target ≤ 0.8.
 ``rss_1m_tris_over_mitsuba``        peak RSS (VmHWM) of a child process rendering a ~1M-triangle
-                                    mesh at 1920×1080 with ``render_local`` over one rendering it
-                                    with Mitsuba's ``aov`` (depth) integrator.  Target ≤ 1.3.
+                                    mesh at 1920×1080 with ``render_local`` (23 channels into a
+                                    Frame) over one rendering it with Mitsuba's ``aov`` integrator
+                                    writing the same number of float32 channels.  Target ≤ 1.3.
+                                    Beside it: ``over_depth_only`` (Mitsuba's ``aov`` with depth
+                                    only, 1 channel) and ``output_planes`` (the bytes of the 23
+                                    output planes, which account for that difference).
 ``cold_compile_256_over_4_lights``  cold (compile) time of the local render with 256 point
                                     lights over 4 (light-count dependence of the kernel).
                                     Target ≤ 1.5 (proposed here).
@@ -133,7 +137,12 @@ AOV_CHOICES = [("alb", "albedo", 3), ("nn", "sh_normal", 3), ("ng", "geo_normal"
 
 
 def _aov_list(extra: int) -> str:
-    """Mitsuba ``aov`` channels adding up to ``extra`` film channels."""
+    """Mitsuba ``aov`` channels adding up to ``extra`` film channels.
+
+    The ``aov`` integrator's film holds exactly these channels when it has no nested integrator
+    (no ``R,G,B,A``: ``mitsuba_aov_23`` asks for all 23); with a nested integrator the film adds
+    its ``R,G,B,A`` and the nested one's ``R,G,B,A`` AOV (:func:`whole_process` subtracts 8).
+    """
     out, left = [], extra
     for name, kind, k in AOV_CHOICES:
         if k <= left:
@@ -270,25 +279,43 @@ def exr_writers(cfg, loaded) -> dict:
 # ---- 5. a ~1M-triangle mesh: peak memory vs Mitsuba, time vs the floor ----------------------
 
 def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
-    """In the child: build the 1M-triangle scene, render it once, report VmHWM (MiB)."""
+    """In the child: build the 1M-triangle scene, render it once into a Frame, report VmHWM (MiB).
+
+    ``renderer_name``: ``local`` (``render_local``, every layer), ``mitsuba_aov`` (Mitsuba's
+    ``aov`` integrator, depth only) or ``mitsuba_aov_<n>`` (``aov`` writing ``n`` float32
+    channels, :func:`_aov_list`; asserted).  Also returns the Frame's channel count, their
+    dtypes and the bytes of its planes.
+    """
     bench = build_scene(triangles=triangles, lights=4, resolution=resolution, spp=1)
     t0 = time.perf_counter()
+    want = None
     if renderer_name == "local":
         frame = render_local(bench.scene, MODEL, spp=1)
-        channels = len(frame.channels)
     else:
         from localshade.local.render import render_frame
         loaded = load_scene(bench.scene, spp=1)
-        aovs = "dd.y:depth" if renderer_name == "mitsuba_aov" else _aov_list(23 - 4)
+        if renderer_name == "mitsuba_aov":
+            aovs = "dd.y:depth"
+        elif renderer_name.startswith("mitsuba_aov_"):
+            want = int(renderer_name.rpartition("_")[2])
+            aovs = _aov_list(want)
+        else:
+            raise ValueError(f"unknown renderer {renderer_name!r}")
         integ = mi.load_dict({"type": "aov", "aovs": aovs})
         frame = render_frame(loaded, integ, channel_names=list(integ.aov_names()))
-        channels = len(frame.channels)
     seconds = time.perf_counter() - t0
+    channels = len(frame.channels)
+    dtypes = sorted({str(a.dtype) for a in frame.channels.values()})
+    nbytes = int(sum(a.nbytes for a in frame.channels.values()))
+    if want is not None and (channels != want or dtypes != ["float32"]):
+        raise RuntimeError(f"{renderer_name}: the Frame has {channels} channels of {dtypes}, not {want} float32")
     hwm = None
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith("VmHWM:"):
             hwm = int(line.split()[1]) / 1024.0
-    return {"vmhwm_mib": hwm, "seconds": seconds, "channels": channels, "triangles": bench.triangles}
+    return {"vmhwm_mib": hwm, "seconds": seconds, "channels": channels, "dtypes": dtypes,
+            "planes_mib": nbytes / 2**20, "triangles": bench.triangles,
+            **({"aovs": aovs} if renderer_name != "local" else {})}
 
 
 def _child(args: list[str]) -> dict:
@@ -299,18 +326,77 @@ def _child(args: list[str]) -> dict:
     return json.loads([ln for ln in p.stdout.splitlines() if ln.startswith("{")][-1])
 
 
+def _device_mib(*arrays) -> float:
+    """Bytes of Dr.Jit arrays (MiB): width × components × 4 B (float32 / uint32)."""
+    total = 0
+    for a in arrays:
+        if a is None:
+            continue
+        n = len(a) if dr.depth_v(a) > 1 else 1
+        total += dr.width(a) * n * 4
+    return total / 2**20
+
+
+def mesh_tables(loaded) -> dict:
+    """Does the local render copy Mitsuba's mesh buffers for this scene, and what would they cost?
+
+    ``import_scene`` under the benchmark's model (Phong shading with the mesh's normals) reads
+    Mitsuba's interpolated shading frame and builds no local mesh table (``mesh is None``);
+    flat and Gouraud shading, recomputed vertex normals and affine interpolation build them
+    (positions, vertex normals, faces, face normals, float32 / uint32 on the device).
+    """
+    from dataclasses import replace as _replace
+
+    from localshade.local.scene_import import import_scene
+    t0 = time.perf_counter()
+    desc = import_scene(loaded, MODEL)
+    t_model = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    # interpolation=affine builds the tables and, unlike flat/Gouraud, accepts the analytic ground
+    flat = import_scene(loaded, _replace(MODEL, interpolation="affine"))
+    t_flat = time.perf_counter() - t0
+    m = flat.mesh
+    own = [sh for sh in loaded.scene.shapes() if sh.is_mesh()]
+    mitsuba_mib = sum(_device_mib(sh.vertex_positions_buffer(), sh.faces_buffer(),
+                                  sh.vertex_normals_buffer() if sh.has_vertex_normals() else None) for sh in own)
+    return {"copies_mesh_for_this_scene": desc.mesh is not None,
+            "import_s": round(t_model, 3),
+            "tables_if_built": {"mib": _device_mib(m.positions, m.vertex_normals, m.faces, m.face_normals),
+                                "vertices": m.vertex_count, "faces": m.face_count, "import_s": round(t_flat, 3),
+                                "measured_with": "interpolation=affine",
+                                "built_by": "shading flat/gouraud, vertex_normals != mesh, interpolation=affine"},
+            "mitsuba_mesh_buffers_mib": mitsuba_mib,
+            "what": "import_scene of the benchmark's model (Phong shading, the mesh's own normals) builds no local "
+                    "mesh table (copies_mesh_for_this_scene); tables_if_built: the device bytes of the tables "
+                    "(positions, vertex normals, faces, face normals) where a mode needs them, measured with "
+                    "interpolation=affine; mitsuba_mesh_buffers_mib: Mitsuba's own positions, normals and faces"}
+
+
 def big_mesh(cfg, cache: KernelCache) -> dict:
     w, h = cfg.big_resolutions[0]
     tri = cfg.big_triangles
     kids = {name: _child(["--big-child", f"{w}x{h}", "--triangles", str(tri), "--renderer", name])
             for name in ("local", "mitsuba_aov", "mitsuba_aov_23")}
-    value = kids["local"]["vmhwm_mib"] / kids["mitsuba_aov"]["vmhwm_mib"]
-    same = kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_23"]["vmhwm_mib"]
+    same_n = kids["mitsuba_aov_23"]["channels"]
+    if same_n != kids["local"]["channels"] or kids["mitsuba_aov_23"]["dtypes"] != ["float32"]:
+        raise RuntimeError(f"the same-channels comparison is not like for like: local {kids['local']['channels']} "
+                           f"channels, mitsuba_aov_23 {same_n} of {kids['mitsuba_aov_23']['dtypes']}")
+    local_mib = kids["local"]["vmhwm_mib"]
+    value = local_mib / kids["mitsuba_aov_23"]["vmhwm_mib"]
+    depth_only = local_mib / kids["mitsuba_aov"]["vmhwm_mib"]
+    planes = {"mib": same_n * w * h * 4 / 2**20, "channels": same_n, "bytes": same_n * w * h * 4,
+              "frame_planes_mib": kids["local"]["planes_mib"],
+              "local_minus_depth_only_mib": local_mib - kids["mitsuba_aov"]["vmhwm_mib"],
+              "what": f"the output itself: {same_n} float32 planes of {w}x{h} (channels x W x H x 4 B), beside the "
+                      "local child's VmHWM minus the depth-only child's"}
     # time vs the floor, in this process, at each resolution
     times = {}
+    tables = None
     for (rw, rh) in cfg.big_resolutions:
         b = build_scene(triangles=tri, lights=cfg.lights, resolution=(rw, rh), spp=1)
         loaded = load_scene(b.scene, spp=1, check_memory=False)
+        if tables is None:
+            tables = mesh_tables(loaded)
         local = local_integrator(loaded)
         floor = mi.load_dict({"type": "aov", "aovs": "dd.y:depth"})
         t = interleaved({"local": lambda i=local, l=loaded: i.render_channels(l.scene, l.sensor, seed=0, spp=1),
@@ -320,10 +406,13 @@ def big_mesh(cfg, cache: KernelCache) -> dict:
         local = loaded = b = None
         dr.flush_malloc_cache()
     return entry(value, 1.3, "<=", "ratio", children=kids, time_vs_floor=times, triangles=kids["local"]["triangles"],
-                 over_mitsuba_same_channels=same,
-                 what=f"VmHWM of a child building the {tri:,}-triangle scene and rendering it at {w}x{h}, 1 spp: "
-                      "render_local (every layer, into a Frame) over render_frame of Mitsuba's aov (depth) "
-                      "integrator; over_mitsuba_same_channels: over Mitsuba's aov writing as many channels (23); "
+                 channels=same_n, over_depth_only=depth_only, output_planes=planes, mesh_tables=tables,
+                 resolution=f"{w}x{h}",
+                 what=f"VmHWM of a child building the {tri:,}-triangle scene and rendering it at {w}x{h}, 1 spp, into a "
+                      f"Frame: render_local (every layer: {same_n} float32 channels) over render_frame of Mitsuba's aov "
+                      f"integrator writing as many float32 channels ({kids['mitsuba_aov_23']['aovs']}); "
+                      "over_depth_only: over Mitsuba's aov with depth only (1 channel), a comparison of 23 outputs "
+                      "with 1 whose difference is the output planes themselves (output_planes); "
                       "time_vs_floor: the local render (render_channels) over the aov floor, warm")
 
 

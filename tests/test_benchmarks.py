@@ -53,7 +53,42 @@ def test_run_py_tiny_writes_json_and_table(tmp_path):
     assert e["channels"]["localshade"] == e["channels"]["mitsuba"], e["channels"]   # as many channels
     assert doc["checks"]["exr_writers"]["winner"] in doc["checks"]["exr_writers"]["ms"]
     assert "value" in doc["ratios"]["cold_compile_256_over_4_lights"]["light_loop"]
+    _check_big_mesh(doc["ratios"]["rss_1m_tris_over_mitsuba"])
     assert not list(out.parent.glob(".latest.json.*")), "temporary file left behind"
+
+
+def _check_big_mesh(e):
+    """rss_1m_tris_over_mitsuba compares like with like: 23 float32 channels on both sides."""
+    kids = e["children"]
+    assert e["channels"] == 23 == kids["local"]["channels"] == kids["mitsuba_aov_23"]["channels"], e["channels"]
+    assert kids["mitsuba_aov_23"]["dtypes"] == ["float32"] and kids["mitsuba_aov"]["channels"] == 1
+    print("same channels", e["value"], "depth only", e["over_depth_only"])
+    assert math.isclose(e["value"], kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_23"]["vmhwm_mib"])
+    assert math.isclose(e["over_depth_only"], kids["local"]["vmhwm_mib"] / kids["mitsuba_aov"]["vmhwm_mib"])
+    w, h = (int(x) for x in e["resolution"].split("x"))
+    op = e["output_planes"]
+    assert op["bytes"] == 23 * w * h * 4 and math.isclose(op["mib"], op["bytes"] / 2**20), op
+    assert math.isclose(op["frame_planes_mib"], op["mib"]), op          # the Frame holds exactly these planes
+    # the benchmark's model builds no local mesh tables; built, they are 2 x 3 float32 per vertex
+    # (positions, normals) and 2 x 3 four-byte words per face (faces, face normals)
+    t = e["mesh_tables"]
+    assert t["copies_mesh_for_this_scene"] is False
+    b = t["tables_if_built"]
+    closed = (b["vertices"] * 24 + b["faces"] * 24) / 2**20
+    print("mesh tables", b["mib"], "closed form", closed)
+    assert math.isclose(b["mib"], closed) and b["faces"] >= e["triangles"]
+
+
+def test_aov_list_makes_that_many_float32_channels(mi):
+    """The aov integrator alone writes exactly the channels _aov_list asks for (no R,G,B,A)."""
+    from benchmarks.scale import _aov_list
+    from benchmarks.scene import build_scene
+    b = build_scene(triangles=500, lights=1, resolution=(8, 6), spp=1)
+    for n in (1, 19, 23):
+        integ = mi.load_dict({"type": "aov", "aovs": _aov_list(n)})
+        img = np.array(mi.render(mi.load_dict(b.scene), integrator=integ, spp=1))
+        assert img.shape == (6, 8, n) and img.dtype == np.float32, (n, img.shape, img.dtype)
+        assert len(integ.aov_names()) == n
 
 
 def test_harness_functions_tiny(mi, tmp_path):
@@ -222,6 +257,22 @@ def test_scaling_curves_and_plot_tiny(mi, tmp_path):
     for key, axis in (("resolution", "resolution"), ("lights", "lights"), ("triangles", "triangles"),
                       ("shading", "shading")):
         assert len(out[key]) >= 2 and all(axis in r and r["local"] > 0 and r["floor"] > 0 for r in out[key]), key
+    # the light axis: both paths of light_loop=auto, cold and compile times, what was measured
+    ls = out["lights"]
+    assert [r["lights"] for r in ls] == list(TINY.scaling_lights)
+    assert {r["path"] for r in ls} == {"unrolled", "loop"}, [r["path"] for r in ls]
+    assert all(r["local_cold"] > 0 and 0 <= r["local_compile"] and r["resolution"] == TINY.scaling_lights_resolution
+               for r in ls)
+    assert [r["reps"] for r in ls] == [TINY.scaling_reps if k <= TINY.scaling_lights_heavy
+                                       else TINY.scaling_lights_heavy_reps for k in TINY.scaling_lights]
+    setup = out["lights_setup"]
+    assert setup["counts"] == list(TINY.scaling_lights) and setup["cold_kind"] == "disk"   # tests never flush ~/.drjit
+    # the reference against the light count: one-pass from 2 lights on, one layer per light
+    rl = out["reference_lights"]
+    assert [r["lights"] for r in rl] == list(TINY.scaling_lights)
+    assert all(r["reference"] > 0 and r["reference_cold"] > 0 for r in rl)
+    assert [r["mode"] for r in rl] == ["joint" if k == 1 else "one_pass" for k in TINY.scaling_lights]
+    assert [r["light_layers"] for r in rl] == [0 if k == 1 else k for k in TINY.scaling_lights]
     assert "skipped" in out["check"]
     png = tmp_path / "scaling.png"
     scaling.plot(out, png, "test")
