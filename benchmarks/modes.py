@@ -35,9 +35,9 @@ class BenchConfig:
     scaling_reps: int = 3
     scaling_resolutions: tuple[int, ...] = (256, 512, 1024, 2048)
     scaling_lights: tuple[int, ...] = (1, 4, 16, 64, 256, 1024)
-    scaling_lights_resolution: int = 512   # local render vs light count (1024 lights: ~3.5 s a render)
+    scaling_lights_resolution: int = 1024  # local render vs light count (1024 lights: ~2-7 s a render)
     scaling_lights_heavy: int = 64         # counts above this get scaling_lights_heavy_reps warm rounds
-    scaling_lights_heavy_reps: int = 2
+    scaling_lights_heavy_reps: int = 3
     scaling_ref_resolution: int = 256      # the one-pass reference vs light count
     scaling_triangles: tuple[int, ...] = (1_000, 10_000, 100_000, 1_000_000)
     scaling_shading: tuple[str, ...] = ("flat", "gouraud", "phong")
