@@ -543,7 +543,8 @@ def dask_workers(cfg) -> dict:
         import distributed
     except ImportError:
         return {"skipped": "dask.distributed is not installed (pip install 'localshade[dask]')"}
-    from localshade.study.runner import load_study, run_study
+    from localshade.study.grid import load_study
+    from localshade.study.runner import run_study
     tmp = Path(tempfile.mkdtemp(prefix="localshade-bench-dask-"))
     scene = REPO / "tests" / "data" / "study" / "tiny_sphere.xml"
     toml = tmp / "study.toml"
