@@ -196,8 +196,9 @@ def _detail(key: str, e: dict) -> str:
         k = e["children"]
         tv = "; ".join(f"{r} {_fmt(t['ratio'])}x floor" for r, t in e.get("time_vs_floor", {}).items())
         op = e.get("output_planes", {})
-        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov_23']['vmhwm_mib']:.0f} MiB ({e.get('channels')} "
-                f"channels each); depth-only aov {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB: "
+        return (f"{k['local']['vmhwm_mib']:.0f} vs {k['mitsuba_aov_tensor_23']['vmhwm_mib']:.0f} MiB ({e.get('channels')} "
+                f"channels each; aov into a Frame {k['mitsuba_aov_23']['vmhwm_mib']:.0f} MiB: "
+                f"{_fmt(e.get('over_mitsuba_via_render_frame'))}x); depth-only aov {k['mitsuba_aov']['vmhwm_mib']:.0f} MiB: "
                 f"{_fmt(e.get('over_depth_only'))}x, local - depth-only {op.get('local_minus_depth_only_mib', 0):.0f} "
                 f"MiB vs planes {op.get('mib', 0):.0f} MiB; {e['triangles']:,} tris; {tv}")
     if key == "cold_compile_256_over_4_lights":

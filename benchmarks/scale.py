@@ -21,8 +21,10 @@ where it can be) in one run; see :mod:`benchmarks.timing` for the clocks.
 ``rss_1m_tris_over_mitsuba``        peak RSS (VmHWM) of a child process rendering a ~1M-triangle
                                     mesh at 1920×1080 with ``render_local`` (23 channels into a
                                     Frame) over one rendering it with Mitsuba's ``aov`` integrator
-                                    writing the same number of float32 channels.  Target ≤ 1.3.
-                                    Beside it: ``over_depth_only`` (Mitsuba's ``aov`` with depth
+                                    writing the same number of float32 channels (``mi.render``,
+                                    tensor to the host).  Target ≤ 1.3.  Also: the same ``aov``
+                                    through ``render_frame`` into a Frame,
+                                    ``over_depth_only`` (Mitsuba's ``aov`` with depth
                                     only, 1 channel) and ``output_planes`` (the bytes of the 23
                                     output planes, which account for that difference).
 ``cold_compile_256_over_4_lights``  cold (compile) time of the local render with 256 point
@@ -283,8 +285,10 @@ def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
 
     ``renderer_name``: ``local`` (``render_local``, every layer), ``mitsuba_aov`` (Mitsuba's
     ``aov`` integrator, depth only) or ``mitsuba_aov_<n>`` (``aov`` writing ``n`` float32
-    channels, :func:`_aov_list`; asserted).  Also returns the Frame's channel count, their
-    dtypes and the bytes of its planes.
+    channels, :func:`_aov_list`; asserted), all through ``render_frame`` into a Frame, or
+    ``mitsuba_aov_tensor_<n>``: the same ``aov`` through ``mi.render`` alone, its H×W×n tensor
+    copied to the host once (no Frame, none of localshade's film-tensor path).  Also returns the
+    channel count, their dtypes and the bytes of the output planes.
     """
     bench = build_scene(triangles=triangles, lights=4, resolution=resolution, spp=1)
     t0 = time.perf_counter()
@@ -294,6 +298,17 @@ def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
     else:
         from localshade.local.render import render_frame
         loaded = load_scene(bench.scene, spp=1)
+        if renderer_name.startswith("mitsuba_aov_tensor_"):
+            want = int(renderer_name.rpartition("_")[2])
+            integ = mi.load_dict({"type": "aov", "aovs": _aov_list(want)})
+            img = mi.render(loaded.scene, sensor=loaded.sensor, integrator=integ, spp=1, seed=0)
+            host = np.array(img)
+            seconds = time.perf_counter() - t0
+            dtypes = [str(host.dtype)]
+            if host.ndim != 3 or host.shape[2] != want or dtypes != ["float32"]:
+                raise RuntimeError(f"{renderer_name}: the tensor is {host.shape} of {dtypes}, not {want} float32")
+            return {"vmhwm_mib": _vmhwm_mib(), "seconds": seconds, "channels": int(host.shape[2]), "dtypes": dtypes,
+                    "planes_mib": host.nbytes / 2**20, "triangles": bench.triangles, "aovs": _aov_list(want)}
         if renderer_name == "mitsuba_aov":
             aovs = "dd.y:depth"
         elif renderer_name.startswith("mitsuba_aov_"):
@@ -309,13 +324,16 @@ def rss_child(resolution, triangles: int, renderer_name: str) -> dict:
     nbytes = int(sum(a.nbytes for a in frame.channels.values()))
     if want is not None and (channels != want or dtypes != ["float32"]):
         raise RuntimeError(f"{renderer_name}: the Frame has {channels} channels of {dtypes}, not {want} float32")
-    hwm = None
-    for line in Path("/proc/self/status").read_text().splitlines():
-        if line.startswith("VmHWM:"):
-            hwm = int(line.split()[1]) / 1024.0
-    return {"vmhwm_mib": hwm, "seconds": seconds, "channels": channels, "dtypes": dtypes,
+    return {"vmhwm_mib": _vmhwm_mib(), "seconds": seconds, "channels": channels, "dtypes": dtypes,
             "planes_mib": nbytes / 2**20, "triangles": bench.triangles,
             **({"aovs": aovs} if renderer_name != "local" else {})}
+
+
+def _vmhwm_mib() -> float | None:
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1]) / 1024.0
+    return None
 
 
 def _child(args: list[str]) -> dict:
@@ -376,13 +394,15 @@ def big_mesh(cfg, cache: KernelCache) -> dict:
     w, h = cfg.big_resolutions[0]
     tri = cfg.big_triangles
     kids = {name: _child(["--big-child", f"{w}x{h}", "--triangles", str(tri), "--renderer", name])
-            for name in ("local", "mitsuba_aov", "mitsuba_aov_23")}
-    same_n = kids["mitsuba_aov_23"]["channels"]
-    if same_n != kids["local"]["channels"] or kids["mitsuba_aov_23"]["dtypes"] != ["float32"]:
-        raise RuntimeError(f"the same-channels comparison is not like for like: local {kids['local']['channels']} "
-                           f"channels, mitsuba_aov_23 {same_n} of {kids['mitsuba_aov_23']['dtypes']}")
+            for name in ("local", "mitsuba_aov", "mitsuba_aov_23", "mitsuba_aov_tensor_23")}
+    same_n = kids["local"]["channels"]
+    for name in ("mitsuba_aov_23", "mitsuba_aov_tensor_23"):
+        if kids[name]["channels"] != same_n or kids[name]["dtypes"] != ["float32"]:
+            raise RuntimeError(f"the same-channels comparison is not like for like: local {same_n} channels, "
+                               f"{name} {kids[name]['channels']} of {kids[name]['dtypes']}")
     local_mib = kids["local"]["vmhwm_mib"]
-    value = local_mib / kids["mitsuba_aov_23"]["vmhwm_mib"]
+    value = local_mib / kids["mitsuba_aov_tensor_23"]["vmhwm_mib"]
+    via_frame = local_mib / kids["mitsuba_aov_23"]["vmhwm_mib"]
     depth_only = local_mib / kids["mitsuba_aov"]["vmhwm_mib"]
     planes = {"mib": same_n * w * h * 4 / 2**20, "channels": same_n, "bytes": same_n * w * h * 4,
               "frame_planes_mib": kids["local"]["planes_mib"],
@@ -406,13 +426,18 @@ def big_mesh(cfg, cache: KernelCache) -> dict:
         local = loaded = b = None
         dr.flush_malloc_cache()
     return entry(value, 1.3, "<=", "ratio", children=kids, time_vs_floor=times, triangles=kids["local"]["triangles"],
-                 channels=same_n, over_depth_only=depth_only, output_planes=planes, mesh_tables=tables,
+                 channels=same_n, over_mitsuba_via_render_frame=via_frame, over_depth_only=depth_only,
+                 output_planes=planes, mesh_tables=tables,
                  resolution=f"{w}x{h}",
                  what=f"VmHWM of a child building the {tri:,}-triangle scene and rendering it at {w}x{h}, 1 spp, into a "
-                      f"Frame: render_local (every layer: {same_n} float32 channels) over render_frame of Mitsuba's aov "
-                      f"integrator writing as many float32 channels ({kids['mitsuba_aov_23']['aovs']}); "
-                      "over_depth_only: over Mitsuba's aov with depth only (1 channel), a comparison of 23 outputs "
-                      "with 1 whose difference is the output planes themselves (output_planes); "
+                      f"Frame: render_local (every layer: {same_n} float32 channels) over Mitsuba's aov integrator "
+                      f"writing as many float32 channels ({kids['mitsuba_aov_23']['aovs']}) through mi.render alone, "
+                      "its tensor copied to the host once (children.mitsuba_aov_tensor_23: Mitsuba's own path, the "
+                      "stricter comparison); over_mitsuba_via_render_frame: over the same aov through localshade's "
+                      "render_frame into a Frame (children.mitsuba_aov_23, which adds the film-tensor path's "
+                      "copies to Mitsuba's side); over_depth_only: over Mitsuba's aov with depth only (1 channel), "
+                      "a comparison of 23 outputs with 1 whose difference is the output planes themselves "
+                      "(output_planes); "
                       "time_vs_floor: the local render (render_channels) over the aov floor, warm")
 
 

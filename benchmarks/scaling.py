@@ -257,9 +257,9 @@ def plot(scaling: dict, path: Path, machine: str) -> None:
     for a in (axes[0][1], axes[0][2]):
         if unroll:
             a.axvline(unroll, color="0.6", lw=0.8, ls=":")
-            a.text(unroll, 0.97, f" ≤{unroll} unrolled | loop ", transform=a.get_xaxis_transform(),
-                   ha="center", va="top", fontsize=7, color="0.35")
-        a.legend(fontsize=8, loc="upper left" if a is axes[0][1] else "center left")
+            a.text(unroll, 0.02, f" ≤{unroll} unrolled | loop ", transform=a.get_xaxis_transform(),
+                   ha="center", va="bottom", fontsize=7, color="0.35")
+        a.legend(fontsize=8, loc="upper left")
 
     ax = axes[1][0]
     ts = scaling["triangles"]
@@ -295,17 +295,20 @@ def plot(scaling: dict, path: Path, machine: str) -> None:
     from matplotlib.ticker import FuncFormatter
 
     def major(v, _):
-        return f"{v:g}"
+        if v >= 1e6:
+            return f"{v / 1e6:g}M"
+        return f"{v / 1e3:g}k" if v >= 1e4 else f"{v:g}"
 
-    def minor(v, _):                        # label 2× and 5× on log axes spanning little
+    def minor(v, _):                        # 2× and 5× labels, only on log axes spanning little
         m = v / 10 ** math.floor(math.log10(v)) if v > 0 else 0
-        return f"{v:g}" if round(m) in (2, 5) else ""
+        return major(v, _) if round(m) in (2, 5) else ""
     for a in axes.ravel():
         a.grid(True, which="major", alpha=0.3)
-        for axis, scale in ((a.xaxis, a.get_xscale()), (a.yaxis, a.get_yscale())):
+        for axis, scale, lim in ((a.xaxis, a.get_xscale(), a.get_xlim()), (a.yaxis, a.get_yscale(), a.get_ylim())):
             if scale == "log":
                 axis.set_major_formatter(FuncFormatter(major))
-                axis.set_minor_formatter(FuncFormatter(minor))
+                few = lim[0] > 0 and math.log10(lim[1] / lim[0]) < 2.5
+                axis.set_minor_formatter(FuncFormatter(minor if few else (lambda v, _: "")))
     for a in (axes[0][1], axes[0][2], axes[1][2]):
         if ls:
             a.set_xticks([r["lights"] for r in ls], [str(r["lights"]) for r in ls])

@@ -61,9 +61,13 @@ def _check_big_mesh(e):
     """rss_1m_tris_over_mitsuba compares like with like: 23 float32 channels on both sides."""
     kids = e["children"]
     assert e["channels"] == 23 == kids["local"]["channels"] == kids["mitsuba_aov_23"]["channels"], e["channels"]
-    assert kids["mitsuba_aov_23"]["dtypes"] == ["float32"] and kids["mitsuba_aov"]["channels"] == 1
-    print("same channels", e["value"], "depth only", e["over_depth_only"])
-    assert math.isclose(e["value"], kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_23"]["vmhwm_mib"])
+    assert kids["mitsuba_aov_tensor_23"]["channels"] == 23 and kids["mitsuba_aov"]["channels"] == 1
+    assert kids["mitsuba_aov_23"]["dtypes"] == kids["mitsuba_aov_tensor_23"]["dtypes"] == ["float32"]
+    print("same channels", e["value"], "via render_frame", e["over_mitsuba_via_render_frame"],
+          "depth only", e["over_depth_only"])
+    assert math.isclose(e["value"], kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_tensor_23"]["vmhwm_mib"])
+    assert math.isclose(e["over_mitsuba_via_render_frame"],
+                        kids["local"]["vmhwm_mib"] / kids["mitsuba_aov_23"]["vmhwm_mib"])
     assert math.isclose(e["over_depth_only"], kids["local"]["vmhwm_mib"] / kids["mitsuba_aov"]["vmhwm_mib"])
     w, h = (int(x) for x in e["resolution"].split("x"))
     op = e["output_planes"]
