@@ -6,7 +6,7 @@ resolution     256² → 2048², 100k triangles, 4 lights: local and floor, warm
 lights         1 → 1024 point lights (total intensity fixed), 100k triangles, at
                ``scaling_lights_resolution`` (1024² in ``make bench``): local warm (render_channels,
                as render_local runs it), the floor, and cold (compiled from scratch) with its
-               compile share (LLVM backend + codegen): ``light_loop = auto`` unrolls up to 8 lights
+               compile share (LLVM backend + codegen): ``light_loop = auto`` unrolls up to ``UNROLL_MAX_LIGHTS`` lights
                and loops symbolically above, so compile time stops growing with the light count.
                Counts above ``scaling_lights_heavy`` get ``scaling_lights_heavy_reps`` warm rounds
 reference      the one-pass delta-light reference (``render_reference(None, loaded=...)``, auto

@@ -97,10 +97,13 @@ from localshade.local.light_loop import light_loop, pack_lights
 from localshade.local.shading import eval_points, light_terms, orient
 
 INV_PI = 1.0 / math.pi
-#: ``light_loop = "auto"`` unrolls up to this many lights: at 4 point lights, 1024², 1 spp the
-#: unrolled stage runs at 1.07× the primary-visibility floor and the loop at 1.58× (per-lane
-#: gathers of the light arrays); from a few dozen lights on, the loop's flat compile time wins
-UNROLL_MAX_LIGHTS = 8
+#: ``light_loop = "auto"`` unrolls up to this many lights.  Measured at 1024², 1 spp, 100k
+#: triangles (2-core VM): the loop renders 2–2.6× slower than the unrolled stage (every light's
+#: values are per-lane loads, every kind's branches are evaluated), while its compile time stays
+#: flat (≈ 90–150 ms for 1…1024 lights) and the unrolled one grows (16 lights: 159 ms, 64: 605 ms).
+#: At 16 lights a cold render costs the same both ways (207 vs 208 ms) and a warm one 39 vs 94 ms;
+#: at 64 the loop's cold render wins (429 vs 720 ms)
+UNROLL_MAX_LIGHTS = 16
 BASE_AOVS = ["ambient.R", "ambient.G", "ambient.B", "diffuse.R", "diffuse.G", "diffuse.B",
              "specular.R", "specular.G", "specular.B", "emission.R", "emission.G", "emission.B",
              "albedo.R", "albedo.G", "albedo.B", "N.X", "N.Y", "N.Z", "P.X", "P.Y", "P.Z",

@@ -47,33 +47,31 @@ KIND = {"point": 0, "spot": 1, "directional": 2}
 
 @dataclass
 class PackedLights:
-    """The lights of a scene as device arrays, one entry per light (see the module notes).
+    """The lights of a scene as device arrays (see the module notes), built by :func:`pack_lights`.
 
-    Built by :func:`pack_lights`; every field is an opaque Dr.Jit array.  ``flaps`` holds all
-    lights' flap planes back to back, ``flap_start``/``flap_count`` index it per light.
+    ``table`` holds one row of :data:`ROW` float32 per light, columns :data:`COLUMNS`: kind
+    (:data:`KIND`), position, direction (travel direction of a directional light, beam axis of a
+    spot), intensity, whether constant attenuation is given (else 1/d²) and c1, c2, c3, the spot
+    cone (cutoff in radians, cos cutoff, cos beam width, 1/(cutoff − beam width), whether the
+    falloff is linear), the area-point normal, the light's flap planes in ``flaps``
+    (``flap_start``, ``flap_count``), the index of its source in ``sources`` and a spherical
+    emitter's radius (shadow rays stop at its surface; 0: none).  Flags and indices are exact
+    small floats.  A row is read with one packet gather per light.
     """
 
     count: int
     n: mi.UInt32                 # the count, as an opaque kernel input (the loop bound)
-    kind: mi.UInt32              # KIND
-    position: mi.Point3f
-    direction: mi.Vector3f       # travel direction (directional) / beam axis (spot)
-    intensity: mi.Color3f
-    has_att: mi.Bool             # constant attenuation given (else 1/d²)
-    att: mi.Vector3f             # c1, c2, c3
-    cutoff: mi.Float             # radians
-    cos_cutoff: mi.Float
-    cos_beam: mi.Float
-    inv_width: mi.Float          # 1/(cutoff - beam_width)
-    linear: mi.Bool              # cutoff > beam_width (else a hard cone)
-    has_normal: mi.Bool
-    normal: mi.Vector3f
-    flap_start: mi.UInt32
-    flap_count: mi.UInt32
-    flaps: mi.Vector4f           # all planes (padded to two entries, like every array here)
-    source: mi.UInt32            # index into ``sources``
-    radius: mi.Float             # spherical emitter's radius: shadow rays stop at its surface (0: none)
+    table: mi.Float              # count × ROW (padded to two rows), opaque
+    flaps: mi.Vector4f           # all planes (padded to two entries), opaque
     sources: list                # unique light sources, in first-seen order (the AOV order)
+
+
+#: the columns of :attr:`PackedLights.table` (kinds, flags and indices as exact small floats)
+COLUMNS = {"kind": 0, "position": 1, "direction": 4, "intensity": 7, "has_att": 10, "att": 11, "cutoff": 14,
+           "cos_cutoff": 15, "cos_beam": 16, "inv_width": 17, "linear": 18, "has_normal": 19, "normal": 20,
+           "flap_start": 23, "flap_count": 24, "source": 25, "radius": 26}
+#: floats per row: a power of two, so that Dr.Jit reads a row with packet loads
+ROW = 32
 
 
 def _opaque(cls, values):
@@ -88,7 +86,7 @@ def pack_lights(lights, sources: list | None = None) -> PackedLights:
     ``sources``: the per-light AOV order (default: unique ``light.source`` in order of first
     appearance, as ``local_phong`` orders its ``light_<id>`` layers).  The derived constants
     (cosines, ``1/(δ - beam)``) are computed in double precision in Python as
-    :mod:`~localshade.local.lights` computes them, then stored as float32.
+    :mod:`~localshade.local.lights` computes them, then rounded to float32 once.
     """
     lights = list(lights)
     sources = list(dict.fromkeys(l.source for l in lights)) if sources is None else list(sources)
@@ -104,29 +102,23 @@ def pack_lights(lights, sources: list | None = None) -> PackedLights:
                      l.normal or (0.0, 0.0, 1.0), len(planes), len(l.flaps), sources.index(l.source),
                      float(getattr(l, "radius", 0.0) or 0.0)))
         planes += [tuple(float(x) for x in p) for p in l.flaps]
-    # At least two entries in every array: Dr.Jit turns a gather from a 1-element array into a
+    # At least two rows and planes: Dr.Jit turns a gather from a 1-element array into a
     # broadcast, i.e. another kernel; padding keeps one kernel for every light set.
     while len(rows) < 2:
         rows.append((0, (0, 0, 0), (0, 0, -1), (0, 0, 0), False, (1, 0, 0), 0.0, 1.0, 1.0, 0.0, False, False,
                      (0, 0, 1), 0, 0, 0, 0.0))
     while len(planes) < 2:
         planes.append((0.0, 0.0, 0.0, 1.0))
-    cols = list(zip(*rows))
-
-    def vec(cls, k):
-        a = np.array(cols[k], dtype=np.float64).T.astype(np.float32)
-        return _opaque(cls, a)
+    table = np.zeros((len(rows), ROW), np.float32)
+    for r, row in enumerate(rows):
+        flat = []
+        for x in row:
+            flat += list(x) if isinstance(x, (tuple, list)) else [x]
+        assert len(flat) == COLUMNS["radius"] + 1 <= ROW
+        table[r, :len(flat)] = np.array(flat, dtype=np.float64)   # rounded from float64 to float32 once
     pl = np.array(planes, dtype=np.float64).T.astype(np.float32)
-    return PackedLights(
-        count=len(lights), n=_opaque(mi.UInt32, [len(lights)]),
-        kind=_opaque(mi.UInt32, list(cols[0])), position=vec(mi.Point3f, 1), direction=vec(mi.Vector3f, 2),
-        intensity=vec(mi.Color3f, 3), has_att=_opaque(mi.Bool, list(cols[4])), att=vec(mi.Vector3f, 5),
-        cutoff=_opaque(mi.Float, list(cols[6])), cos_cutoff=_opaque(mi.Float, list(cols[7])),
-        cos_beam=_opaque(mi.Float, list(cols[8])), inv_width=_opaque(mi.Float, list(cols[9])),
-        linear=_opaque(mi.Bool, list(cols[10])), has_normal=_opaque(mi.Bool, list(cols[11])),
-        normal=vec(mi.Vector3f, 12), flap_start=_opaque(mi.UInt32, list(cols[13])),
-        flap_count=_opaque(mi.UInt32, list(cols[14])), flaps=_opaque(mi.Vector4f, pl),
-        source=_opaque(mi.UInt32, list(cols[15])), radius=_opaque(mi.Float, list(cols[16])), sources=sources)
+    return PackedLights(count=len(lights), n=_opaque(mi.UInt32, [len(lights)]), table=_opaque(mi.Float, table.ravel()),
+                        flaps=_opaque(mi.Vector4f, pl), sources=sources)
 
 
 @dataclass
@@ -138,19 +130,39 @@ class LoopResult:
     per_source: list             # one mi.Color3f per ``lights.sources`` entry (empty unless asked)
 
 
-def _received(L: PackedLights, i, p, model: LocalModel, active):
-    """:func:`localshade.local.lights.sample_light` for light ``i`` (gathered) at points ``p``."""
-    kind = dr.gather(mi.UInt32, L.kind, i, active)
-    I = dr.gather(mi.Color3f, L.intensity, i, active)
-    direction = dr.gather(mi.Vector3f, L.direction, i, active)
-    position = dr.gather(mi.Point3f, L.position, i, active)
+class _Row:
+    """One light's row of :attr:`PackedLights.table`, gathered once (one packet gather)."""
+
+    def __init__(self, lights: PackedLights, i, active):
+        self.v = dr.gather(mi.ArrayXf, lights.table, i, active, shape=(ROW, dr.width(i)))
+
+    def f(self, name):
+        return mi.Float(self.v[COLUMNS[name]])
+
+    def vec(self, cls, name):
+        k = COLUMNS[name]
+        return cls(self.v[k], self.v[k + 1], self.v[k + 2])
+
+    def flag(self, name):
+        return self.v[COLUMNS[name]] != 0.0
+
+    def uint(self, name):
+        return mi.UInt32(self.v[COLUMNS[name]])
+
+
+def _received(L: PackedLights, row: _Row, p, model: LocalModel, active):
+    """:func:`localshade.local.lights.sample_light` for the light of ``row`` at points ``p``."""
+    kind = row.uint("kind")
+    I = row.vec(mi.Color3f, "intensity")
+    direction = row.vec(mi.Vector3f, "direction")
+    position = row.vec(mi.Point3f, "position")
     is_dir = kind == KIND["directional"]
     delta = position - p
     dist = dr.norm(delta)
     to_light = dr.select(is_dir, -direction, delta / dist)
     # attenuation: 1/d² or min(1/(c1 + c2 d + c3 d²), 1)
-    has_att = dr.gather(mi.Bool, L.has_att, i, active)
-    c = dr.gather(mi.Vector3f, L.att, i, active)
+    has_att = row.flag("has_att")
+    c = row.vec(mi.Vector3f, "att")
     f = dr.rcp(c.x + c.y * dist + c.z * dr.square(dist))
     if model.attenuation_clamp:
         f = dr.minimum(f, 1.0)
@@ -158,25 +170,24 @@ def _received(L: PackedLights, i, p, model: LocalModel, active):
     received = dr.select(is_dir, I, I * att)
     # spot falloff
     cos_theta = dr.dot(-to_light, direction)
-    inside = cos_theta > dr.gather(mi.Float, L.cos_cutoff, i, active)
+    inside = cos_theta > row.f("cos_cutoff")
     if model.spot_falloff == "cone":
         fall = mi.Float(1.0)
     elif model.spot_falloff == "warn":
         fall = dr.power(dr.maximum(cos_theta, 0.0), model.warn_exponent)
     else:
-        lin = ((dr.gather(mi.Float, L.cutoff, i, active) - dr.acos(dr.clip(cos_theta, -1.0, 1.0)))
-               * dr.gather(mi.Float, L.inv_width, i, active))
-        lin = dr.select(cos_theta >= dr.gather(mi.Float, L.cos_beam, i, active), 1.0, lin)
-        fall = dr.select(dr.gather(mi.Bool, L.linear, i, active), lin, 1.0)
+        lin = (row.f("cutoff") - dr.acos(dr.clip(cos_theta, -1.0, 1.0))) * row.f("inv_width")
+        lin = dr.select(cos_theta >= row.f("cos_beam"), 1.0, lin)
+        fall = dr.select(row.flag("linear"), lin, 1.0)
     fall = dr.select(inside, fall, 0.0)
     received = dr.select(kind == KIND["spot"], received * fall, received)
     # a point standing in for an area emitter: I(θ) = I·cosθ
-    nrm = dr.gather(mi.Vector3f, L.normal, i, active)
+    nrm = row.vec(mi.Vector3f, "normal")
     cos_n = dr.maximum(dr.dot(nrm, -to_light), 0.0)
-    received = dr.select(dr.gather(mi.Bool, L.has_normal, i, active) & ~is_dir, received * cos_n, received)
+    received = dr.select(row.flag("has_normal") & ~is_dir, received * cos_n, received)
     # flaps: P_h · N ≥ 0 for every plane (an inner symbolic loop over this light's planes)
-    start = dr.gather(mi.UInt32, L.flap_start, i, active)
-    count = dr.gather(mi.UInt32, L.flap_count, i, active)
+    start = row.uint("flap_start")
+    count = row.uint("flap_count")
 
     def flap_body(j, ok):
         pl = dr.gather(mi.Vector4f, L.flaps, start + j, active)
@@ -224,8 +235,9 @@ def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd,
     def body(i, diffuse, specular, *acc):
         d_l = mi.Color3f(0.0)
         s_l = mi.Color3f(0.0)
+        row = _Row(lights, i, lit)
         for e in points:
-            to_light, received, is_dir, position, direction = _received(lights, i, e.p, model, lit)
+            to_light, received, is_dir, position, direction = _received(lights, row, e.p, model, lit)
             t = terms(e.n, to_light, e.to_viewer, exponent, model)
             d_l += e.weight * t.diffuse * received
             s_l += e.weight * t.specular * received
@@ -233,7 +245,7 @@ def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd,
         if model.shadows:
             to_point = si.spawn_ray_to(position)
             # stop at a spherical emitter's surface (a factor of exactly 1 where radius = 0)
-            radius = dr.gather(mi.Float, lights.radius, i, lit)
+            radius = row.f("radius")
             to_point.maxt *= dr.select(radius > 0.0, dr.maximum(1.0 - radius / dr.norm(position - si.p), 0.0), 1.0)
             occluded = dr.select(is_dir, scene.ray_test(si.spawn_ray(-direction), lit & is_dir),
                                  scene.ray_test(to_point, lit & ~is_dir))
@@ -242,7 +254,7 @@ def light_loop(points, model: LocalModel, lights: PackedLights, exponent, *, kd,
         c_s = dr.select(vis, INV_PI * ks * s_l, 0.0)
         if acc:
             buf = acc[0]
-            src = dr.gather(mi.UInt32, lights.source, i, lit)
+            src = row.uint("source")
             buf[src] = buf[src] + (c_d + c_s)
         return (i + 1, diffuse + c_d, specular + c_s, *acc)
 
