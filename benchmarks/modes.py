@@ -75,7 +75,7 @@ FULL = replace(QUICK, mode="full", warm_reps=15, cold_reps=5, e2e_reps=5, numpy_
 TINY = replace(QUICK, mode="tiny", resolution=64, triangles=2_000, warm_reps=1, cold_reps=1, e2e_reps=1,
                numpy_reps=1, conv_resolution=16, conv_ref_spp=16, conv_max_spp=2, conv_time_reps=1,
                rss_resolution=(64, 36), sweep_values=2, multipass_spp=4, multipass_reps=1, scaling_reps=1, scaling_resolutions=(32, 48),
-               scaling_lights=(1, 16), scaling_lights_resolution=32, scaling_lights_heavy=8,
+               scaling_lights=(1, 17), scaling_lights_resolution=32, scaling_lights_heavy=8,
                scaling_lights_heavy_reps=1, scaling_ref_resolution=16, scaling_triangles=(500, 2_000), scaling_shading=("flat", "phong"),
                warm_reps_slow=1, ref_resolution=32, ref_lights=16, ref_triangles=2_000, cli_reps=1, exr_reps=1,
                big_triangles=20_000, big_resolutions=((64, 36),), big_reps=1, compile_resolution=32,
