@@ -22,7 +22,7 @@ def _relmse(ref, test, eps=1e-2):
     return float(np.mean((np.asarray(test, np.float64) - r) ** 2 / (r * r + eps)))
 
 
-def _delta_scenes(paths):
+def _delta_scenes(paths, spp=2):
     from localshade.errors import InputError
     from localshade.reference.direct import is_delta
     from localshade.scene.loading import load_scene
@@ -31,7 +31,7 @@ def _delta_scenes(paths):
         if "include" in p.parts or "fragments" in p.parts:      # pieces of scenes, not scenes
             continue
         try:
-            loaded = load_scene(str(p), resolution=RES, spp=2)
+            loaded = load_scene(str(p), resolution=RES, spp=spp)
         except InputError:
             continue
         em = list(loaded.scene.emitters())
@@ -60,15 +60,19 @@ def _compare(loaded, label):
     return rel
 
 
-def test_project_delta_scenes(mi):
-    scenes = _delta_scenes(sorted((ROOT / "mitsuba_scenes").glob("*.xml")))
+# 1 spp: every lane stores each light's value (0 included) and sums its square in the kernel;
+# 2 spp: atomic per-pixel sums, the squares summed after the render
+@pytest.mark.parametrize("spp", [1, 2])
+def test_project_delta_scenes(mi, spp):
+    scenes = _delta_scenes(sorted((ROOT / "mitsuba_scenes").glob("*.xml")), spp)
     assert len(scenes) >= 5, [str(p) for p, _ in scenes]
     for p, loaded in scenes:
         _compare(loaded, p.name)
 
 
-def test_shared_delta_scenes(mi, shared_scenes):
-    scenes = _delta_scenes(sorted(shared_scenes.rglob("*.xml")))
+@pytest.mark.parametrize("spp", [1, 2])
+def test_shared_delta_scenes(mi, shared_scenes, spp):
+    scenes = _delta_scenes(sorted(shared_scenes.rglob("*.xml")), spp)
     assert scenes, "no delta-lit shared scene found"
     for p, loaded in scenes:
         _compare(loaded, str(p.relative_to(shared_scenes)))
@@ -105,6 +109,18 @@ def test_many_mixed_delta_lights(mi, spp):
     loaded = load_scene(_many_lights_scene(mi), spp=spp)
     assert len(list(loaded.scene.emitters())) == 13
     _compare(loaded, f"13 mixed delta lights, {spp} spp")
+
+
+def test_unequal_passes(mi):
+    """Passes of unequal sample counts: each light's layer is their sample-weighted mean, as
+    ``render_frame`` weights the film's passes (the beauty is the sum of the layers)."""
+    from localshade.local.render import pass_schedule
+    from localshade.scene.loading import load_scene
+    loaded = load_scene(_many_lights_scene(mi, 5), spp=100)
+    schedule = pass_schedule(loaded.resolution, 100, sampler=loaded.sensor.sampler().class_name())
+    print("passes", schedule)
+    assert len(set(schedule)) > 1, schedule
+    _compare(loaded, f"5 mixed delta lights, passes {schedule}")
 
 
 def test_auto_picks_one_pass_and_refuses_non_delta(mi):

@@ -50,20 +50,30 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
     """All delta emitters of the scene in one symbolic loop (see the module notes).
 
     With ``light_layers`` (default True), each emitter's contribution is also summed per pixel
-    into a device buffer (``scatter_reduce`` from inside the loop, indexed by emitter and pixel)
-    instead of as film AOVs: 3 film channels per emitter would make the film, not the lights,
-    the cost (a 256-light film of 771 channels compiled for 15 s).  :meth:`render` divides it by
-    the pass's spp (a box filter gives every sample weight 1, as the film does) and appends it
-    to :attr:`pass_layers` (``n × 3 × H × W`` float32, per pass).  The pixel of sample ``j`` is
+    into a device buffer (indexed by emitter, channel and pixel, from inside the loop) instead
+    of as film AOVs: 3 film channels per emitter would make the film, not the lights, the cost
+    (a 256-light film of 771 channels compiled for 15 s).  At 1 spp every lane owns one pixel:
+    it stores each emitter's value, 0 included, into an uncleared buffer (no clearing of
+    ``n × 3 × H × W`` floats, no masked writes), and also sums the squares of those values in
+    float64 (:math:`\\sum_e \\bar L_e^2`, for the variance; the pixel mean of a light is its one
+    sample).  With several spp the samples are added atomically into a cleared buffer, which
+    :meth:`render` divides by the pass's spp (a box filter gives every sample weight 1, as the
+    film does).  Each pass appends ``(spp, layers, squares)`` to :attr:`pass_layers`: the
+    evaluated device array of ``n × 3 × H × W`` float32 values and, at 1 spp, the
+    ``Vector3d`` of per-pixel sums of squares (else None).  The pixel of sample ``j`` is
     ``j // spp``: the order in which ``SamplingIntegrator::render`` lays out one wavefront
     (``tests/test_one_pass_reference.py`` checks every layer against the per-emitter renders).
+
+    Shadow rays are traced with ``coherent=True``: all lanes of one loop iteration aim at the
+    same emitter.  The flag is a traversal hint; the occlusion test and so every value are the
+    same (bit for bit on the benchmark scene and every delta-lit test scene).
     """
 
     def __init__(self, props=None, *, light_layers: bool = True):
         super().__init__(props if props is not None else mi.Properties())
         self.light_layers = bool(light_layers)
         self._count = 0
-        self._buf = None
+        self._buf = self._sq = None
         self.pass_layers: list = []
 
     def prepare_for(self, scene) -> int:
@@ -88,12 +98,18 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         spp = int(spp) if spp else int(s.sampler().sample_count())
         w, h = (int(x) for x in film.crop_size())
         self._npix, self._spp = w * h, spp
-        self._buf = dr.zeros(mi.Float, self._count * 3 * w * h) if (self.light_layers and self._count) else None
+        self._buf = None
+        if self.light_layers and self._count:
+            size = self._count * 3 * w * h
+            # at 1 spp the loop stores every element (0 where a light adds nothing): no clearing
+            self._buf = dr.empty(mi.Float, size) if spp == 1 else dr.zeros(mi.Float, size)
+        self._sq = None
         img = super().render(scene, sensor, seed, spp, develop, evaluate)
         if self._buf is not None:
             layers = self._buf * (1.0 / spp) if spp > 1 else self._buf
-            self.pass_layers.append(np.array(layers, dtype=np.float32).reshape(self._count, 3, h, w))
-            self._buf = None
+            dr.eval(layers)
+            self.pass_layers.append((spp, layers, self._sq))
+            self._buf = self._sq = None
         return img
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
@@ -111,7 +127,7 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
             npix = self._npix
             one = self._spp == 1
 
-        def body(i, L, m2):
+        def body(i, L, m2, sq):
             e = dr.gather(mi.EmitterPtr, emitters, i, smooth)
             ds, spec = e.sample_direction(si, mi.Point2f(0.5), smooth)
             live = smooth & (ds.pdf != 0.0) & dr.any(mi.Color3f(spec) != 0.0)
@@ -120,20 +136,43 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
             f = bsdf.eval(ctx, si, si.to_local(ds.d), live)
             c = mi.Color3f(spec * f)
             live &= dr.any(c != 0.0)
-            live &= ~scene.ray_test(si.spawn_ray_to(ds.p), live)
+            # every lane of one iteration traces towards the same light: coherent rays (a hint
+            # to Embree's traversal; the occlusion test is the same)
+            live &= ~scene.ray_test(si.spawn_ray_to(ds.p), True, live)
             c = dr.select(live, c, 0.0)
             if buf is not None:
                 base = i * 3 * npix + pixel
-                for ch in range(3):      # one sample per pixel: a plain store, no atomic add
-                    if one:
-                        dr.scatter(buf, c[ch], base + ch * npix, live)
+                for ch in range(3):
+                    if one:      # one sample per pixel: a plain store of every lane, 0 included
+                        dr.scatter(buf, c[ch], base + ch * npix)
                     else:
                         dr.scatter_reduce(dr.ReduceOp.Add, buf, c[ch], base + ch * npix, live)
-            return i + 1, L + c, m2 + c * c
+                if one:          # the light's pixel mean is c itself: its square, summed in float64
+                    x = mi.Vector3d(c)
+                    sq = sq + x * x
+            return i + 1, L + c, m2 + c * c, sq
 
-        _, L, m2 = dr.while_loop((mi.UInt32(0), mi.Color3f(0.0), mi.Color3f(0.0)),
-                                 lambda i, L, m2: i < n, body, labels=("i", "L", "m2"), label="delta_lights")
+        state = (mi.UInt32(0), mi.Color3f(0.0), mi.Color3f(0.0), mi.Vector3d(0.0))
+        _, L, m2, sq = dr.while_loop(state, lambda i, L, m2, sq: i < n, body,
+                                     labels=("i", "L", "m2", "sq"), label="delta_lights")
+        if buf is not None and one:
+            dr.schedule(sq)      # evaluated by the render's own kernel, not recomputed later
+            self._sq = sq
         return mi.Spectrum(L), hit, [*m2]
+
+
+def _sum_of_squares(layers, n: int, m: int):
+    """:math:`\\sum_k x_{k,j}^2` in float64 for ``layers`` = ``n`` rows of ``m`` float32 values
+    (row-major), on the device, summed in row order (as NumPy's ``sq += x_k**2`` would)."""
+    j = dr.arange(mi.UInt32, m)
+
+    def body(k, acc):
+        x = mi.Float64(dr.gather(mi.Float, layers, k * m + j))
+        return k + 1, acc + x * x
+
+    _, acc = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Float64, m)), lambda k, acc: k < n, body,
+                           labels=("k", "acc"), label="delta_lights_sq")
+    return acc
 
 
 def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_layers: bool = True) -> Frame:
@@ -154,26 +193,37 @@ def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_laye
     frame = Frame({})
     frame.set_layer("", np.concatenate([rgb, f.alpha[..., None]], axis=-1), ("R", "G", "B", "A"))
     m2 = f.layer("m2").astype(np.float64)
-    layers = None
+    h, w = rgb.shape[:2]
+    layers = sq = None
     if light_layers and n:
-        # passes averaged as render_frame averages them (float64, then float32)
         passes = integ.pass_layers
-        layers = passes[0] if len(passes) == 1 else (
-            sum(p.astype(np.float64) for p in passes) / len(passes)).astype(np.float32)
+        if len(passes) == 1:
+            _, layers, sq = passes[0]
+        else:
+            # passes combined as render_frame combines the film's (float64, weighted by the
+            # passes' sample counts when they differ, then float32)
+            counts = [p[0] for p in passes]
+            if len(set(counts)) == 1:
+                layers = mi.Float(sum(mi.Float64(p[1]) for p in passes) / len(passes))
+            else:
+                layers = mi.Float(sum(mi.Float64(p[1]) * c for c, p in zip(counts, passes)) / sum(counts))
+            dr.eval(layers)
     if layers is not None or n <= 1:
         # sum over lights of E[L_e^2] - E[L_e]^2 (the per-emitter path's sum of variances)
         if layers is None:
             sq = rgb.astype(np.float64) ** 2
+        elif sq is not None:     # 1 spp: summed by the render's kernel (see DeltaLightsIntegrator)
+            sq = np.stack([np.asarray(sq[ch], dtype=np.float64) for ch in range(3)], axis=-1).reshape(h, w, 3)
         else:
-            sq = np.zeros(layers.shape[1:], np.float64)
-            for k in range(n):
-                sq += np.square(layers[k], dtype=np.float64)
-            sq = np.moveaxis(sq, 0, -1)
+            sq = np.asarray(_sum_of_squares(layers, n, 3 * h * w), dtype=np.float64)
+            sq = np.moveaxis(sq.reshape(3, h, w), 0, -1)
         frame.set_layer("variance", np.maximum(m2 - sq, 0.0), ("R", "G", "B"))
     # without the per-light means the per-light variances are unknown: no variance layer
     if layers is not None:
+        # a view of the device buffer on LLVM (no copy); a host copy on CUDA
+        host = np.asarray(layers, dtype=np.float32).reshape(n, 3, h, w)
         for k, e in enumerate(loaded.scene.emitters()):
             name = light_layer_name(light_source_id(e, k))
             for ch, c in enumerate("RGB"):
-                frame.channels[f"{name}.{c}"] = layers[k, ch]
+                frame.channels[f"{name}.{c}"] = host[k, ch]
     return frame
