@@ -123,6 +123,19 @@ def test_unequal_passes(mi):
     _compare(loaded, f"5 mixed delta lights, passes {schedule}")
 
 
+def test_equal_passes(mi, monkeypatch):
+    """Several passes of equal sample counts (forced by a small pass size): each layer is their
+    mean, summed pass by pass on the device, as ``render_frame`` averages the film's."""
+    import localshade.local.render as render
+    from localshade.scene.loading import load_scene
+    monkeypatch.setattr(render, "SAMPLES_PER_PASS", 4 * 16 * 16)
+    loaded = load_scene(_many_lights_scene(mi, 5), spp=12)
+    schedule = render.pass_schedule(loaded.resolution, 12, sampler=loaded.sensor.sampler().class_name())
+    print("passes", schedule)
+    assert len(schedule) > 1 and len(set(schedule)) == 1, schedule
+    _compare(loaded, f"5 mixed delta lights, passes {schedule}")
+
+
 def test_auto_picks_one_pass_and_refuses_non_delta(mi):
     from localshade.errors import InputError
     from localshade.reference.direct import render_reference

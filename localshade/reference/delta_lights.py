@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 
 from localshade.errors import UnsupportedError  # noqa: E402
 from localshade.io.frame import Frame  # noqa: E402
-from localshade.local.render import render_frame  # noqa: E402
+from localshade.local.render import pass_schedule, render_frame  # noqa: E402
 from localshade.local.scene_import import light_source_id  # noqa: E402
 
 
@@ -58,9 +58,10 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
     float64 (:math:`\\sum_e \\bar L_e^2`, for the variance; the pixel mean of a light is its one
     sample).  With several spp the samples are added atomically into a cleared buffer, which
     :meth:`render` divides by the pass's spp (a box filter gives every sample weight 1, as the
-    film does).  Each pass appends ``(spp, layers, squares)`` to :attr:`pass_layers`: the
-    evaluated device array of ``n × 3 × H × W`` float32 values and, at 1 spp, the
-    ``Vector3d`` of per-pixel sums of squares (else None).  The pixel of sample ``j`` is
+    film does).  Passes are combined on the device as ``render_frame`` combines the film's
+    (:meth:`layers`): one pass is kept as it is; several are summed in float64 as they come, in
+    pass order (weighted by their spp when :attr:`equal_passes` is False), so memory does not
+    grow with the pass count.  The pixel of sample ``j`` is
     ``j // spp``: the order in which ``SamplingIntegrator::render`` lays out one wavefront
     (``tests/test_one_pass_reference.py`` checks every layer against the per-emitter renders).
 
@@ -69,12 +70,16 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
     same (bit for bit on the benchmark scene and every delta-lit test scene).
     """
 
-    def __init__(self, props=None, *, light_layers: bool = True):
+    def __init__(self, props=None, *, light_layers: bool = True, equal_passes: bool = True):
         super().__init__(props if props is not None else mi.Properties())
         self.light_layers = bool(light_layers)
+        #: whether the passes of a multi-pass render have equal spp (as ``render_frame`` decides)
+        self.equal_passes = bool(equal_passes)
         self._count = 0
         self._buf = self._sq = None
-        self.pass_layers: list = []
+        self._first = None           # (layers, squares) of the first pass
+        self._acc = None             # float64 sum of the passes' layers from the second pass on
+        self._passes = self._samples = 0
 
     def prepare_for(self, scene) -> int:
         emitters = list(scene.emitters())
@@ -107,10 +112,47 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         img = super().render(scene, sensor, seed, spp, develop, evaluate)
         if self._buf is not None:
             layers = self._buf * (1.0 / spp) if spp > 1 else self._buf
-            dr.eval(layers)
-            self.pass_layers.append((spp, layers, self._sq))
-            self._buf = self._sq = None
+            self._buf = None
+            self._add_pass(layers, spp)
         return img
+
+    def _add_pass(self, layers, spp: int) -> None:
+        """Keep one pass's layers (the first), or add them to the float64 sum of the passes."""
+        def term(x, n):
+            x = mi.Float64(x)
+            return x if self.equal_passes else x * n
+        if self._passes == 0:
+            dr.eval(layers)
+            self._first = (layers, self._sq, spp)
+        else:
+            if self._acc is None:
+                first, _, n0 = self._first
+                self._acc = term(first, n0)
+                self._first = None
+            self._acc = self._acc + term(layers, spp)
+            dr.eval(self._acc)
+        self._sq = None
+        self._passes += 1
+        self._samples += spp
+
+    def layers(self):
+        """``(layers, squares)`` of the passes rendered so far, or ``(None, None)``.
+
+        ``layers``: ``n × 3 × H × W`` float32 values (emitter, channel, row, column), the
+        passes' mean as ``render_frame`` makes the film's (float64 sum, divided by the pass count
+        or, for unequal passes, weighted by the passes' spp and divided by their sum; then
+        float32).  ``squares``: with one pass of 1 spp, the per-pixel float64
+        :math:`\\sum_e \\bar L_e^2` summed by the render's kernel (a ``Vector3d``), else None.
+        """
+        if self._passes == 0:
+            return None, None
+        if self._passes == 1:
+            layers, sq, _ = self._first
+            return layers, sq
+        div = self._passes if self.equal_passes else self._samples
+        layers = mi.Float(self._acc / div)
+        dr.eval(layers)
+        return layers, None
 
     def sample(self, scene, sampler, ray, medium=None, active=True):
         active = mi.Bool(active)
@@ -185,7 +227,8 @@ def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_laye
     when an emitter is not a delta emitter.
     """
     from localshade.local.integrator import light_layer_name
-    integ = DeltaLightsIntegrator(light_layers=light_layers)
+    schedule = pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
+    integ = DeltaLightsIntegrator(light_layers=light_layers, equal_passes=len(set(schedule)) == 1)
     n = integ.prepare_for(loaded.scene)
     names = ["R", "G", "B", "A"] + integ.aov_names()
     f = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="reference (one pass)")
@@ -194,20 +237,7 @@ def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_laye
     frame.set_layer("", np.concatenate([rgb, f.alpha[..., None]], axis=-1), ("R", "G", "B", "A"))
     m2 = f.layer("m2").astype(np.float64)
     h, w = rgb.shape[:2]
-    layers = sq = None
-    if light_layers and n:
-        passes = integ.pass_layers
-        if len(passes) == 1:
-            _, layers, sq = passes[0]
-        else:
-            # passes combined as render_frame combines the film's (float64, weighted by the
-            # passes' sample counts when they differ, then float32)
-            counts = [p[0] for p in passes]
-            if len(set(counts)) == 1:
-                layers = mi.Float(sum(mi.Float64(p[1]) for p in passes) / len(passes))
-            else:
-                layers = mi.Float(sum(mi.Float64(p[1]) * c for c, p in zip(counts, passes)) / sum(counts))
-            dr.eval(layers)
+    layers, sq = integ.layers() if (light_layers and n) else (None, None)
     if layers is not None or n <= 1:
         # sum over lights of E[L_e^2] - E[L_e]^2 (the per-emitter path's sum of variances)
         if layers is None:
