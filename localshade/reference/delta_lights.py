@@ -203,20 +203,6 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         return mi.Spectrum(L), hit, [*m2]
 
 
-def _sum_of_squares(layers, n: int, m: int):
-    """:math:`\\sum_k x_{k,j}^2` in float64 for ``layers`` = ``n`` rows of ``m`` float32 values
-    (row-major), on the device, summed in row order (as NumPy's ``sq += x_k**2`` would)."""
-    j = dr.arange(mi.UInt32, m)
-
-    def body(k, acc):
-        x = mi.Float64(dr.gather(mi.Float, layers, k * m + j))
-        return k + 1, acc + x * x
-
-    _, acc = dr.while_loop((mi.UInt32(0), dr.zeros(mi.Float64, m)), lambda k, acc: k < n, body,
-                           labels=("k", "acc"), label="delta_lights_sq")
-    return acc
-
-
 def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_layers: bool = True) -> Frame:
     """The per-emitter ``direct`` sum of ``loaded``, in one render (see the module notes).
 
@@ -238,20 +224,22 @@ def render_one_pass(loaded, *, seed: int = 0, progress: bool = False, light_laye
     m2 = f.layer("m2").astype(np.float64)
     h, w = rgb.shape[:2]
     layers, sq = integ.layers() if (light_layers and n) else (None, None)
-    if layers is not None or n <= 1:
+    # a view of the device buffer on LLVM (no copy); a host copy on CUDA
+    host = None if layers is None else np.asarray(layers, dtype=np.float32).reshape(n, 3, h, w)
+    if host is not None or n <= 1:
         # sum over lights of E[L_e^2] - E[L_e]^2 (the per-emitter path's sum of variances)
-        if layers is None:
+        if host is None:
             sq = rgb.astype(np.float64) ** 2
         elif sq is not None:     # 1 spp: summed by the render's kernel (see DeltaLightsIntegrator)
             sq = np.stack([np.asarray(sq[ch], dtype=np.float64) for ch in range(3)], axis=-1).reshape(h, w, 3)
-        else:
-            sq = np.asarray(_sum_of_squares(layers, n, 3 * h * w), dtype=np.float64)
-            sq = np.moveaxis(sq.reshape(3, h, w), 0, -1)
+        else:                    # the pixel means are known only now: summed here, in float64
+            acc = np.zeros(host.shape[1:], np.float64)
+            for k in range(n):
+                acc += np.square(host[k], dtype=np.float64)
+            sq = np.moveaxis(acc, 0, -1)
         frame.set_layer("variance", np.maximum(m2 - sq, 0.0), ("R", "G", "B"))
     # without the per-light means the per-light variances are unknown: no variance layer
-    if layers is not None:
-        # a view of the device buffer on LLVM (no copy); a host copy on CUDA
-        host = np.asarray(layers, dtype=np.float32).reshape(n, 3, h, w)
+    if host is not None:
         for k, e in enumerate(loaded.scene.emitters()):
             name = light_layer_name(light_source_id(e, k))
             for ch, c in enumerate("RGB"):
