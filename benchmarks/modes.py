@@ -44,7 +44,7 @@ class BenchConfig:
     check: bool = False
     # scale (benchmarks/scale.py)
     warm_reps_slow: int = 3           # warm rounds of the slower scale comparisons
-    scale_cold_reps: int = 1          # cold rounds of the scale comparisons (each compiles from scratch)
+    scale_cold_reps: int = 3          # cold rounds of the scale comparisons (each compiles from scratch; median)
     ref_resolution: int = 256         # reference_256_over_4_lights
     ref_spp: int = 1
     ref_lights: int = 256
