@@ -156,7 +156,8 @@ def format_table(doc: dict) -> str:
     if ex:
         lines.append(f"{'exr writer speed-up':<30} {_fmt(ex['speedup_over_current']):>8} {'':>8} {'(info)':>9}  {'':<5} "
                      f"winner {ex['winner']} {ex['ms'][ex['winner']]['median_ms']:.0f} ms vs current "
-                     f"{ex['ms']['openexr_zip_1thread']['median_ms']:.0f} ms ({ex['channels']} channels)")
+                     f"{ex['ms'][ex.get('current', 'openexr_zip_1thread').split()[0]]['median_ms']:.0f} ms "
+                     f"({ex['channels']} channels)")
     lines.append("")
     lines.append(f"{doc['seconds']:.0f} s; JSON: reports/bench/latest.json; reproduce: {doc['reproduce']}")
     return "\n".join(lines)

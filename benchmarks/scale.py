@@ -241,6 +241,8 @@ def exr_writers(cfg, loaded) -> dict:
     stack = np.ascontiguousarray(np.stack([chans[k] for k in names], axis=-1))
     tmp = tempfile.mkdtemp(prefix="localshade-bench-exr-")
     threads = max(1, len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1)
+    from localshade.io.exr import exr_threads, write_exr
+    exr_pool = exr_threads()              # sets the pool once, as write_exr does; restored below
     before = OpenEXR.global_thread_count()
 
     def openexr(comp, nthreads):
@@ -259,7 +261,10 @@ def exr_writers(cfg, loaded) -> dict:
            f"openexr_zip_{threads}threads": openexr(OpenEXR.ZIP_COMPRESSION, threads),
            "openexr_piz_1thread": openexr(OpenEXR.PIZ_COMPRESSION, 0),
            f"openexr_piz_{threads}threads": openexr(OpenEXR.PIZ_COMPRESSION, threads),
-           "mi_bitmap_piz": bitmap}
+           "mi_bitmap_piz": bitmap,
+           # what `localshade render` runs: ZIP, OpenEXR's global pool sized by io.exr.exr_threads
+           "localshade_write_exr": lambda: (OpenEXR.set_global_thread_count(exr_pool),
+                                            write_exr(os.path.join(tmp, "w.exr"), frame))}
     try:
         t = interleaved(fns, cfg.exr_reps)
     finally:
@@ -267,12 +272,15 @@ def exr_writers(cfg, loaded) -> dict:
         shutil.rmtree(tmp, ignore_errors=True)
     ms = {k: _timing(v) for k, v in t.items()}
     best = min(ms, key=lambda k: ms[k]["median_ms"])
-    base = ms["openexr_zip_1thread"]["median_ms"]
+    base = ms["localshade_write_exr"]["median_ms"]
+    one = ms["openexr_zip_1thread"]["median_ms"]
     return {"ms": ms, "winner": best, "speedup_over_current": round(base / ms[best]["median_ms"], 3),
-            "zip_threads_speedup": round(base / ms[f"openexr_zip_{threads}threads"]["median_ms"], 3),
+            "zip_threads_speedup": round(one / ms[f"openexr_zip_{threads}threads"]["median_ms"], 3),
+            "current_over_1thread": round(one / base, 3),
             "channels": len(names), "resolution": f"{frame.size[0]}x{frame.size[1]}", "threads": threads,
-            "current": "openexr_zip_1thread (localshade.io.exr.write_exr: OpenEXR.File(header, channels).write, "
-                       "global thread count 0)",
+            "exr_pool": exr_pool,
+            "current": f"localshade_write_exr (localshade.io.exr.write_exr: ZIP, OpenEXR.File(header, channels).write "
+                       f"with OpenEXR's global thread pool of {exr_pool} threads, set by exr_threads)",
             "what": "the same float32 channels written by OpenEXR's File API (ZIP, localshade's default, and PIZ) "
                     "single-threaded and with set_global_thread_count(cores) + num_threads=cores, and by "
                     "mi.Bitmap.write (MultiChannel, PIZ: Mitsuba's lossless EXR)"}
