@@ -165,18 +165,20 @@ def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row
     p = ray(pi.t)
     a, b, c, d = (float(x) for x in cam_z_row)
     z = dr.select(hit, a * p.x + b * p.y + c * p.z + d, dr.inf)
-    t = dr.select(hit, mi.Float64(pi.t), 0.0)
-    hits = dr.block_sum(mi.UInt32(dr.select(hit, 1, 0)), spp)
-    z_near = dr.block_reduce(dr.ReduceOp.Min, z, spp)
-    t_sum = dr.block_sum(t, spp)
+    t = dr.select(hit, pi.t, 0.0)
     shape = None
     if ids:
         reg = dr.reinterpret_array(mi.UInt32, pi.shape)
         shape = dr.select(hit, mi.Int32(dr.gather(mi.UInt32, lookup, reg, hit)), -1)
-        dr.eval(hits, z_near, t_sum, shape)
+    # the per-sample values in one kernel: each block reduction evaluates its input on its own,
+    # which traced every camera ray three times (3 × 140 ms at 1024², 16 spp)
+    dr.eval(hit, z, t, shape)
+    hits = dr.block_sum(mi.UInt32(dr.select(hit, 1, 0)), spp)
+    z_near = dr.block_reduce(dr.ReduceOp.Min, z, spp)
+    t_sum = dr.block_sum(mi.Float64(t), spp)        # summed in float64
+    dr.eval(hits, z_near, t_sum)
+    if ids:
         shape = np.array(shape, dtype=np.int32).reshape(height * width, spp)
-    else:
-        dr.eval(hits, z_near, t_sum)
     return (np.array(hits, dtype=np.int64), np.array(z_near, dtype=np.float32),
             np.array(t_sum, dtype=np.float64), shape)
 
