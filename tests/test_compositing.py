@@ -424,18 +424,57 @@ def test_cryptomatte_utf8_names_round_trip_through_the_exr_header(tmp_path):
     assert json.loads(g.attributes[f"cryptomatte/{C.type_key(C.OBJECT)}/manifest"])["равнина"] == "9623511e"
 
 
-def test_registration_holds_over_several_passes(mi, monkeypatch):
-    """Long renders run as several passes (seed + i·stride): the id pass follows the schedule."""
+@pytest.mark.parametrize("sampler", ["independent", "stratified"])
+def test_registration_holds_over_several_passes(mi, monkeypatch, sampler):
+    """Long renders run as several passes (seed + i·stride): the id pass follows the render's
+    schedule (the stratified sampler's included: its passes are split differently)."""
     import localshade.local.render as R
     from localshade.local.config import preset
     from localshade.scene.loading import load_scene
     monkeypatch.setattr(R, "SAMPLES_PER_PASS", 24 * 16 * 2)        # 2 spp per pass
-    loaded = load_scene(_scene(mi, spp=8))
-    sched = R.pass_schedule(loaded.resolution, loaded.spp)
+    loaded = load_scene(_scene(mi, spp=8 if sampler == "independent" else 16, sampler=sampler))
+    sched = R.pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
     f = R.render_local(None, preset("physical"), loaded=loaded, cryptomatte=True, seed=4)
     s = sum(C.decode(f).values())
     print("schedule", sched, "max |sum of coverage - A|", np.abs(s - f.channels["A"]).max(),
           "mismatch", f.attributes.get("primary_mismatch_pixels", 0))
-    assert sched == [2, 2, 2, 2]
+    assert len(sched) > 1 and sum(sched) == loaded.spp
     assert "primary_mismatch_pixels" not in f.attributes
-    assert np.abs(s - f.channels["A"]).max() <= 1e-6 and set(np.unique(f.channels["A"])) <= {k / 8 for k in range(9)}
+    n = loaded.spp
+    assert np.abs(s - f.channels["A"]).max() <= 1e-6 and set(np.unique(f.channels["A"])) <= {k / n for k in range(n + 1)}
+
+
+@pytest.mark.parametrize("sampler", ["independent", "stratified", "multijitter"])
+def test_render_collects_the_traced_pass_bit_for_bit(mi, monkeypatch, sampler):
+    """Above 1 spp (no Cryptomatte) the render kernel itself keeps each pixel's hit count,
+    nearest camera z and summed ray length (``local_phong.collect_primary``) instead of a second
+    pass tracing the camera samples again: over several passes, a crop window and a visible sky,
+    the values equal that independent pass exactly, and so do A and Z of render_local."""
+    import localshade.local.render as R
+    from localshade.local import primary
+    from localshade.local.config import preset
+    from localshade.scene.loading import load_scene
+    monkeypatch.setattr(R, "SAMPLES_PER_PASS", 24 * 16 * 4)        # 4 spp per pass
+    d = _scene(mi, spp=16, sampler=sampler, env=True)
+    d["sensor"]["film"].update({"crop_offset_x": 3, "crop_offset_y": 2, "crop_width": 17, "crop_height": 11})
+    loaded = load_scene(d)
+    sched = R.pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
+    integ = R.make_local_integrator(preset("physical"))
+    integ.prepare(loaded.scene, loaded.sensor, loaded)
+    cam = primary.world_to_camera(loaded.sensor)
+    w, h = loaded.resolution
+    integ.collect_primary(w * h, cam[2])
+    R.render_frame(loaded, integ, seed=5, channel_names=["R", "G", "B", "A"] + integ.aov_names())
+    hits, z_near, t_sum = integ.take_primary()
+    traced = primary.primary_samples(loaded, seed=5, schedule=sched, seed_stride=R.PASS_SEED_STRIDE, ids=False)
+    print(sampler, "schedule", sched, "hits", int(hits.sum()), "of", w * h * loaded.spp,
+          "max |t_sum - traced|", np.abs(t_sum.reshape(h, w) - traced.t_sum).max())
+    assert len(sched) > 1 and 0 < hits.sum() < w * h * loaded.spp
+    assert np.array_equal(hits.reshape(h, w), traced.hits)
+    assert np.array_equal(z_near.reshape(h, w).view(np.uint32), traced.z_near.view(np.uint32))
+    assert np.allclose(t_sum.reshape(h, w), traced.t_sum, rtol=1e-12, atol=0)    # float64 sums, any order
+    assert integ.take_primary() is None                                          # collecting stopped
+    f = R.render_local(None, preset("physical"), loaded=loaded, seed=5)
+    assert np.array_equal(f.channels["A"], traced.coverage)
+    z = np.where(traced.hits > 0, traced.z_near, np.float32(primary.BACKGROUND_DEPTH))
+    assert np.array_equal(f.channels["Z"].view(np.uint32), z.view(np.uint32))

@@ -139,6 +139,8 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         self._prepared_for = None
         self.label = "<scene>"
         self._nonfinite = None          # device counter of non-finite samples (film path)
+        self._primary = None            # per-pixel primary-visibility buffers (collect_primary)
+        self._pass_spp = 1
 
     # ---- configuration ----------------------------------------------------------------
     def configure(self, model: LocalModel, *, per_light=None, unsupported=None, label=None):
@@ -205,6 +207,7 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         if not (self.bypass_film and develop and film_bypass.applies(s, spp)):
             if self._nonfinite is None:
                 self._nonfinite = dr.zeros(mi.UInt32, 1)
+            self._pass_spp = int(spp) if spp else int(s.sampler().sample_count())
             return super().render(scene, sensor, seed, spp, develop, evaluate)
         channels = film_bypass.developed_channels(self, scene, s, seed)
         width, height = (int(x) for x in s.film().crop_size())
@@ -257,6 +260,40 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         self._nonfinite = None
         return n
 
+    def collect_primary(self, npix: int, cam_z_row) -> None:
+        """From the next film renders on, keep each pixel's primary-visibility statistics.
+
+        Per pixel of the film's crop window, over every sample of every pass until
+        :meth:`take_primary`: the number of samples that hit a surface, the nearest camera-space
+        z of those hits (``cam_z_row`` = row 2 of world→camera applied to ``o + t·d``) and their
+        summed ray length ``t`` (float64), reduced by atomics in the render kernel itself.  The
+        sample of lane ``i`` belongs to pixel ``i // spp``, as ``SamplingIntegrator::render``
+        lays out a wavefront.  These are the values :func:`localshade.local.primary.primary_samples`
+        gets by tracing the camera samples again (``docs/exr-layers.md``: ``A``, ``Z``).
+        """
+        self._primary = (dr.zeros(mi.UInt32, npix), dr.full(mi.Float, float("inf"), npix),
+                         dr.zeros(mi.Float64, npix), [opaque(mi.Float, float(x)) for x in cam_z_row])
+
+    def take_primary(self):
+        """``(hits, z_near, t_sum)`` NumPy arrays (uint32, float32, float64; one value per pixel)
+        of the renders since :meth:`collect_primary`, and stop collecting; None if not collecting."""
+        import numpy as np
+        if self._primary is None:
+            return None
+        hits, z_near, t_sum, _ = self._primary
+        self._primary = None
+        dr.eval(hits, z_near, t_sum)
+        return np.array(hits), np.array(z_near), np.array(t_sum)
+
+    def _record_primary(self, si, ray, hit) -> None:
+        hits, z_near, t_sum, (a, b, c, d) = self._primary
+        pixel = dr.arange(mi.UInt32, dr.width(hit)) // opaque(mi.UInt32, self._pass_spp)
+        p = ray(si.t)
+        z = a * p.x + b * p.y + c * p.z + d
+        dr.scatter_reduce(dr.ReduceOp.Add, hits, mi.UInt32(1), pixel, hit)
+        dr.scatter_reduce(dr.ReduceOp.Min, z_near, z, pixel, hit)
+        dr.scatter_reduce(dr.ReduceOp.Add, t_sum, mi.Float64(si.t), pixel, hit)
+
     # Kept for callers of the former private name (tests, benchmarks).
     _film_bypass_applies = staticmethod(film_bypass.applies)
 
@@ -267,6 +304,8 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         active = mi.Bool(active)
         si = scene.ray_intersect(ray, ray_flags=mi.RayFlags.All, coherent=True, active=active)
         hit = active & si.is_valid()
+        if self._primary is not None:
+            self._record_primary(si, ray, hit)
         mat = self._material(si, hit)
         emission = self._emission(scene, si, hit)
         ambient, diffuse, specular = mi.Color3f(0.0), mi.Color3f(0.0), mi.Color3f(0.0)  # distinct: += is in place

@@ -249,6 +249,19 @@ def primary_samples(loaded: LoadedScene, *, seed: int, schedule: list[int], seed
                           objects=_merge(obj_parts, n_obj), materials=_merge(mat_parts, n_mat))
 
 
+def from_render(hits, z_near, t_sum, *, width: int, height: int, spp: int) -> PrimarySamples:
+    """:class:`PrimarySamples` (no id counts) from the per-pixel values a render collected itself
+    (``local_phong.collect_primary`` / ``take_primary``): the render's own samples, so the same
+    values as :func:`primary_samples` with ``ids=False``."""
+    empty = (np.zeros(0, np.int64),) * 3
+    return PrimarySamples(width=width, height=height, spp=spp,
+                          hits=np.asarray(hits, np.int64).reshape(height, width),
+                          z_near=np.asarray(z_near, np.float32).reshape(height, width),
+                          t_sum=np.asarray(t_sum, np.float64).reshape(height, width),
+                          object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
+                          objects=empty, materials=empty)
+
+
 #: ``Z`` where no sample of the pixel hit a surface: Blender Cycles' value for its depth pass
 #: (``film_get_pass_pixel_depth``: no hit → 1e10), far beyond any scene, finite so that filters
 #: and merges stay finite (``inf`` would turn a blur into NaN)

@@ -439,15 +439,23 @@ def render_local(scene, model: LocalModel, *, spp: int | None = None, seed: int 
     cam = primary.world_to_camera(loaded.sensor)          # once per render
     # at 1 spp the film holds the sample itself: coverage and Z are made in the render kernel
     planar = (lambda named: primary.one_sample_planes(named, cam)) if loaded.spp == 1 and not cryptomatte else None
-    frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local",
-                         planar=planar, drop_if_zero=EMPTY_LAYERS)
+    # more than 1 spp, no ids: coverage and nearest Z collected by the render kernel itself
+    collect = loaded.spp > 1 and not cryptomatte
+    if collect:
+        integ.collect_primary(loaded.resolution[0] * loaded.resolution[1], cam[2])
+    try:
+        frame = render_frame(loaded, integ, seed=seed, progress=progress, channel_names=names, desc="local",
+                             planar=planar, drop_if_zero=EMPTY_LAYERS)
+    finally:
+        collected = integ.take_primary() if collect else None
     frame.attributes.update(provenance(loaded, seed=seed, renderer=renderer,
                                        settings={"model": model.to_dict(), "per_light": per_light,
                                                  "unsupported": unsupported}))
     frame.attributes["layers_sum"] = "R,G,B = ambient + diffuse + specular + emission"
     # how each object is reproduced (docs/design.md §6): read back by compare, ladder, check
     frame.attributes["departures"] = desc.departures.to_json()
-    _compositing_layers(frame, loaded, seed=seed, per_light=per_light, cryptomatte=cryptomatte, cam=cam)
+    _compositing_layers(frame, loaded, seed=seed, per_light=per_light, cryptomatte=cryptomatte, cam=cam,
+                        collected=collected)
     return frame
 
 
@@ -457,7 +465,7 @@ EMPTY_LAYERS = (("emission.R", "emission.G", "emission.B"), ("mask.Y",))
 
 
 def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_light: bool,
-                        cryptomatte: bool, cam: np.ndarray) -> None:
+                        cryptomatte: bool, cam: np.ndarray, collected=None) -> None:
     """Turn the film-averaged data layers into what compositors read (``docs/exr-layers.md``).
 
     From the render's own camera samples (:func:`localshade.local.primary.primary_samples`,
@@ -467,7 +475,9 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
     ``N`` renormalised to unit length; ``P`` the mean over the hitting samples; the camera
     matrices (``cam`` = :func:`~localshade.local.primary.world_to_camera`); and, on request,
     Cryptomatte object and material layers.  At 1 spp on the planar path ``A`` and ``Z`` come
-    from the render kernel already (:func:`~localshade.local.primary.one_sample_planes`).
+    from the render kernel already (:func:`~localshade.local.primary.one_sample_planes`); above
+    1 spp without Cryptomatte from the per-pixel values the render collected (``collected``:
+    ``local_phong.take_primary``), still checked against the film's averaged ray length.
     """
     from localshade.io import cryptomatte as crypto
     from localshade.local import primary
@@ -477,8 +487,13 @@ def _compositing_layers(frame: Frame, loaded: LoadedScene, *, seed: int, per_lig
         ps = primary.from_one_sample(frame, loaded.sensor, cam=cam)  # the film holds the sample itself
         frame.channels.pop("depth.Z")                               # (so nothing to check it against)
     else:
-        ps = primary.primary_samples(loaded, seed=seed, schedule=pass_schedule(loaded.resolution, loaded.spp),
-                                     seed_stride=PASS_SEED_STRIDE, ids=cryptomatte)
+        if collected is not None:
+            w, h = loaded.resolution
+            ps = primary.from_render(*collected, width=w, height=h, spp=loaded.spp)
+        else:
+            sched = pass_schedule(loaded.resolution, loaded.spp, sampler=loaded.sensor.sampler().class_name())
+            ps = primary.primary_samples(loaded, seed=seed, schedule=sched, seed_stride=PASS_SEED_STRIDE,
+                                         ids=cryptomatte)
         mismatched = primary.check_registered(ps, frame.channels.pop("depth.Z"), label=loaded.label)
         if mismatched:
             frame.attributes["primary_mismatch_pixels"] = mismatched
