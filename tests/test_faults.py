@@ -383,7 +383,9 @@ def test_ctrl_c_during_start_up(delay, work):
 def test_ctrl_c_and_kill_9_during_a_render_then_rerun(delay, work):
     """Interrupt a render, kill another one; the old output survives both, and a rerun gives
     the bits of an undisturbed render."""
-    scene(work / "mid.xml", spp=1024, w=512, h=512)
+    # long enough to be running at the latest delay on any machine (it took ~5 s before the
+    # render got faster, and then finished before its interruption): it is never run to the end
+    scene(work / "mid.xml", spp=16384, w=512, h=512)
     (work / "o.exr").write_bytes(b"previous output")
     before = state(work)
     code, err = _sigint_at(["render", "mid.xml", "-o", "o.exr"], work, delay)
