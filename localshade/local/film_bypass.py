@@ -37,6 +37,17 @@ def applies(sensor, spp) -> bool:
 MIN_NORMAL = 1.17549435e-38
 
 
+def wavefront_pixel(n: int, spp: int):
+    """The pixel of each of the ``n`` lanes of a render wavefront, as ``SamplingIntegrator::render``
+    lays one out: the samples of a pixel are consecutive lanes, so lane ``i`` belongs to pixel
+    ``i // spp`` (row-major inside the film's crop window).  ``spp`` enters as an opaque value:
+    another sample count compiles nothing.  Shared by :func:`camera_rays` and by integrators that
+    keep per-pixel values from inside ``sample`` (``local_phong.collect_primary``, the one-pass
+    reference's light layers)."""
+    idx = dr.arange(mi.UInt32, n)
+    return idx // dr.opaque(mi.UInt32, spp) if spp > 1 else idx
+
+
 def camera_rays(sensor, sampler, *, spp: int):
     """The camera rays of a render of ``spp`` samples per pixel, sample ``i`` of pixel ``i // spp``
     (row-major, inside the film's crop window), as Mitsuba's ``SamplingIntegrator::render`` and
@@ -48,9 +59,7 @@ def camera_rays(sensor, sampler, *, spp: int):
     film = sensor.film()
     size = film.crop_size()
     width = int(size[0])
-    idx = dr.arange(mi.UInt32, width * int(size[1]) * spp)
-    if spp > 1:
-        idx //= dr.opaque(mi.UInt32, spp)
+    idx = wavefront_pixel(width * int(size[1]) * spp, spp)
     row = idx // width
     pixel = mi.Vector2u(idx - row * width, row) + mi.Vector2u(film.crop_offset())
     scale = mi.ScalarVector2f(1.0) / mi.ScalarVector2f(size)

@@ -286,10 +286,11 @@ class LocalPhongIntegrator(mi.SamplingIntegrator):
         return np.array(hits), np.array(z_near), np.array(t_sum)
 
     def _record_primary(self, si, ray, hit) -> None:
-        hits, z_near, t_sum, (a, b, c, d) = self._primary
-        pixel = dr.arange(mi.UInt32, dr.width(hit)) // opaque(mi.UInt32, self._pass_spp)
+        from localshade.local.primary import camera_z
+        hits, z_near, t_sum, row = self._primary
+        pixel = film_bypass.wavefront_pixel(dr.width(hit), self._pass_spp)
         p = ray(si.t)
-        z = a * p.x + b * p.y + c * p.z + d
+        z = camera_z(p.x, p.y, p.z, row)
         dr.scatter_reduce(dr.ReduceOp.Add, hits, mi.UInt32(1), pixel, hit)
         dr.scatter_reduce(dr.ReduceOp.Min, z_near, z, pixel, hit)
         dr.scatter_reduce(dr.ReduceOp.Add, t_sum, mi.Float64(si.t), pixel, hit)

@@ -90,6 +90,13 @@ def world_to_camera(sensor) -> np.ndarray:
     return np.diag([-1.0, 1.0, 1.0, 1.0]) @ np.linalg.inv(to_world)
 
 
+def camera_z(x, y, z, row):
+    """Camera-space z of the points ``(x, y, z)``: ``row`` (row 2 of :func:`world_to_camera`;
+    Python floats or opaque ``mi.Float``) applied as ``r0·x + r1·y + r2·z + r3``, in this order
+    (float32; Dr.Jit fuses nothing into an FMA), so every path that makes ``Z`` rounds alike."""
+    return row[0] * x + row[1] * y + row[2] * z + row[3]
+
+
 def camera_to_ndc(sensor, cam: np.ndarray | None = None) -> np.ndarray:
     """The 4×4 camera → NDC projection (column vectors; divide by w) of a Mitsuba sensor.
 
@@ -163,8 +170,7 @@ def _pass_samples(loaded: LoadedScene, *, seed: int, spp: int, lookup, cam_z_row
     pi = loaded.scene.ray_intersect_preliminary(ray, coherent=True, active=True)
     hit = pi.is_valid()
     p = ray(pi.t)
-    a, b, c, d = (float(x) for x in cam_z_row)
-    z = dr.select(hit, a * p.x + b * p.y + c * p.z + d, dr.inf)
+    z = dr.select(hit, camera_z(p.x, p.y, p.z, [float(x) for x in cam_z_row]), dr.inf)
     t = dr.select(hit, pi.t, 0.0)
     shape = None
     if ids:
@@ -253,11 +259,15 @@ def from_render(hits, z_near, t_sum, *, width: int, height: int, spp: int) -> Pr
     """:class:`PrimarySamples` (no id counts) from the per-pixel values a render collected itself
     (``local_phong.collect_primary`` / ``take_primary``): the render's own samples, so the same
     values as :func:`primary_samples` with ``ids=False``."""
+    return _without_ids(width, height, spp, hits=np.asarray(hits, np.int64).reshape(height, width),
+                        z_near=np.asarray(z_near, np.float32).reshape(height, width),
+                        t_sum=np.asarray(t_sum, np.float64).reshape(height, width))
+
+
+def _without_ids(width: int, height: int, spp: int, *, hits, z_near, t_sum) -> PrimarySamples:
+    """:class:`PrimarySamples` with no object/material counts."""
     empty = (np.zeros(0, np.int64),) * 3
-    return PrimarySamples(width=width, height=height, spp=spp,
-                          hits=np.asarray(hits, np.int64).reshape(height, width),
-                          z_near=np.asarray(z_near, np.float32).reshape(height, width),
-                          t_sum=np.asarray(t_sum, np.float64).reshape(height, width),
+    return PrimarySamples(width=width, height=height, spp=spp, hits=hits, z_near=z_near, t_sum=t_sum,
                           object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
                           objects=empty, materials=empty)
 
@@ -345,10 +355,7 @@ def from_one_sample(frame, sensor, *, cam: np.ndarray | None = None) -> PrimaryS
     # float32 products of float32 P (as the film holds it) with the row's float64 entries rounded
     z = sum(frame.channels[f"P.{c}"] * np.float32(row[i]) for i, c in enumerate("XYZ")) + np.float32(row[3])
     z = np.where(hit, z, np.float32(np.inf))
-    empty = (np.zeros(0, np.int64),) * 3
-    return PrimarySamples(width=w, height=h, spp=1, hits=hit, z_near=z, t_sum=t,
-                          object_names=[], material_names=[], shape_material=np.zeros(0, np.int64),
-                          objects=empty, materials=empty)
+    return _without_ids(w, h, 1, hits=hit, z_near=z, t_sum=t)
 
 
 def one_sample_planes(channels: dict, cam: np.ndarray) -> dict:
@@ -370,7 +377,7 @@ def one_sample_planes(channels: dict, cam: np.ndarray) -> dict:
     t = out.pop("depth.Z")
     hit = t > 0.0
     r = [opaque(mi.Float, float(np.float32(x))) for x in cam[2]]
-    z = out["P.X"] * r[0] + out["P.Y"] * r[1] + out["P.Z"] * r[2] + r[3]
+    z = camera_z(out["P.X"], out["P.Y"], out["P.Z"], r)
     z = dr.select(z == 0.0, 0.0, z)
     out["A"] = dr.select(hit, mi.Float(1.0), mi.Float(0.0))
     out["Z"] = dr.select(hit, z, float(np.float32(BACKGROUND_DEPTH)))

@@ -38,6 +38,7 @@ import numpy as np  # noqa: E402
 
 from localshade.errors import UnsupportedError  # noqa: E402
 from localshade.io.frame import Frame  # noqa: E402
+from localshade.local.film_bypass import wavefront_pixel  # noqa: E402
 from localshade.local.render import pass_schedule, render_frame  # noqa: E402
 from localshade.local.scene_import import light_source_id  # noqa: E402
 
@@ -165,7 +166,7 @@ class DeltaLightsIntegrator(mi.SamplingIntegrator):
         n = self._count
         buf = self._buf
         if buf is not None:
-            pixel = dr.arange(mi.UInt32, dr.width(ray.o.x)) // self._spp
+            pixel = wavefront_pixel(dr.width(ray.o.x), self._spp)
             npix = self._npix
             one = self._spp == 1
 
