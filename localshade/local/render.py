@@ -305,11 +305,16 @@ def render_frame(loaded: LoadedScene, integrator, *, seed: int = 0, progress: bo
     planes = flush_denormals(_planes(acc, shape))
     frame = Frame({name: planes[i] for i, name in enumerate(channel_names)})
     check_finite(frame, loaded.label)
-    for group in drop_if_zero:
-        if all(not np.any(frame.channels[c]) for c in group):
+    _drop_empty(frame, drop_if_zero, [not any(np.any(frame.channels[c]) for c in g) for g in drop_if_zero])
+    return frame
+
+
+def _drop_empty(frame: Frame, groups, empty) -> None:
+    """Remove the channels of each group in ``groups`` whose ``empty`` flag is set."""
+    for group, gone in zip(groups, empty):
+        if gone:
             for c in group:
                 del frame.channels[c]
-    return frame
 
 
 def _planes(values, shape):
@@ -374,10 +379,7 @@ def _render_planar(loaded: LoadedScene, integrator, *, spp: int, seed: int, chan
     frame = Frame({name: np.asarray(p, dtype=np.float32).reshape(h, w) for name, p in named.items()})
     if word & 1 or not all(c in frame.channels for c in "RGB"):
         check_finite(frame, loaded.label)
-    for i, group in enumerate(drop_if_zero):
-        if not word & (2 << i):
-            for c in group:
-                del frame.channels[c]
+    _drop_empty(frame, drop_if_zero, [not word & (2 << i) for i in range(len(drop_if_zero))])
     return frame
 
 
