@@ -66,12 +66,15 @@ class PackedLights:
     sources: list                # unique light sources, in first-seen order (the AOV order)
 
 
-#: the columns of :attr:`PackedLights.table` (kinds, flags and indices as exact small floats)
-COLUMNS = {"kind": 0, "position": 1, "direction": 4, "intensity": 7, "has_att": 10, "att": 11, "cutoff": 14,
-           "cos_cutoff": 15, "cos_beam": 16, "inv_width": 17, "linear": 18, "has_normal": 19, "normal": 20,
-           "flap_start": 23, "flap_count": 24, "source": 25, "radius": 26}
+#: the fields of a row of :attr:`PackedLights.table`, in order, with their float counts
+FIELDS = (("kind", 1), ("position", 3), ("direction", 3), ("intensity", 3), ("has_att", 1), ("att", 3),
+          ("cutoff", 1), ("cos_cutoff", 1), ("cos_beam", 1), ("inv_width", 1), ("linear", 1),
+          ("has_normal", 1), ("normal", 3), ("flap_start", 1), ("flap_count", 1), ("source", 1), ("radius", 1))
+#: the first column of each field (kinds, flags and indices are stored as exact small floats)
+COLUMNS = {name: sum(n for _, n in FIELDS[:i]) for i, (name, _) in enumerate(FIELDS)}
 #: floats per row: a power of two, so that Dr.Jit reads a row with packet loads
 ROW = 32
+assert sum(n for _, n in FIELDS) <= ROW
 
 
 def _opaque(cls, values):
@@ -96,26 +99,28 @@ def pack_lights(lights, sources: list | None = None) -> PackedLights:
         cutoff = math.radians(l.cutoff_deg)
         beam = math.radians(l.beam_width_deg)
         linear = cutoff - beam > 0
-        rows.append((KIND[l.kind], l.position, l.direction, l.intensity, l.attenuation is not None,
-                     l.attenuation or (1.0, 0.0, 0.0), cutoff, math.cos(cutoff), math.cos(beam),
-                     1.0 / (cutoff - beam) if linear else 0.0, linear, l.normal is not None,
-                     l.normal or (0.0, 0.0, 1.0), len(planes), len(l.flaps), sources.index(l.source),
-                     float(getattr(l, "radius", 0.0) or 0.0)))
+        rows.append(dict(kind=KIND[l.kind], position=l.position, direction=l.direction, intensity=l.intensity,
+                         has_att=l.attenuation is not None, att=l.attenuation or (1.0, 0.0, 0.0), cutoff=cutoff,
+                         cos_cutoff=math.cos(cutoff), cos_beam=math.cos(beam),
+                         inv_width=1.0 / (cutoff - beam) if linear else 0.0, linear=linear,
+                         has_normal=l.normal is not None, normal=l.normal or (0.0, 0.0, 1.0),
+                         flap_start=len(planes), flap_count=len(l.flaps), source=sources.index(l.source),
+                         radius=float(getattr(l, "radius", 0.0) or 0.0)))
         planes += [tuple(float(x) for x in p) for p in l.flaps]
     # At least two rows and planes: Dr.Jit turns a gather from a 1-element array into a
     # broadcast, i.e. another kernel; padding keeps one kernel for every light set.
     while len(rows) < 2:
-        rows.append((0, (0, 0, 0), (0, 0, -1), (0, 0, 0), False, (1, 0, 0), 0.0, 1.0, 1.0, 0.0, False, False,
-                     (0, 0, 1), 0, 0, 0, 0.0))
+        rows.append(dict(kind=0, position=(0, 0, 0), direction=(0, 0, -1), intensity=(0, 0, 0), has_att=False,
+                         att=(1, 0, 0), cutoff=0.0, cos_cutoff=1.0, cos_beam=1.0, inv_width=0.0, linear=False,
+                         has_normal=False, normal=(0, 0, 1), flap_start=0, flap_count=0, source=0, radius=0.0))
     while len(planes) < 2:
         planes.append((0.0, 0.0, 0.0, 1.0))
     table = np.zeros((len(rows), ROW), np.float32)
     for r, row in enumerate(rows):
-        flat = []
-        for x in row:
-            flat += list(x) if isinstance(x, (tuple, list)) else [x]
-        assert len(flat) == COLUMNS["radius"] + 1 <= ROW
-        table[r, :len(flat)] = np.array(flat, dtype=np.float64)   # rounded from float64 to float32 once
+        for name, n in FIELDS:
+            k = COLUMNS[name]
+            # rounded from float64 to float32 once
+            table[r, k:k + n] = np.array(row[name] if n > 1 else [row[name]], dtype=np.float64)
     pl = np.array(planes, dtype=np.float64).T.astype(np.float32)
     return PackedLights(count=len(lights), n=_opaque(mi.UInt32, [len(lights)]), table=_opaque(mi.Float, table.ravel()),
                         flaps=_opaque(mi.Vector4f, pl), sources=sources)
