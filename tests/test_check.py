@@ -765,3 +765,35 @@ def test_check_prints_departures_not_exact_records(tmp_path, capsys):
     assert not [ln for ln in err if ln.startswith("departure: exact:")]
     assert any("smooth plastic: delta lobe mapped to n = 10000" in ln for ln in err)
     assert not [ln for ln in err if ": exact (" in ln]
+
+
+def test_help_states_the_suggestion_defaults_the_code_uses():
+    """The CLI and the pytest plugin print the margin and noise-floor factor defaults as literals
+    (the parser must not import the suggestion code at start-up): they must be the constants."""
+    from localshade.ci import pytest_plugin
+    from localshade.ci.suggest import MARGIN, NOISE_FLOOR_FACTOR
+    from localshade.cli import build_parser
+
+    class Options:
+        def __init__(self):
+            self.help = {}
+
+        def getgroup(self, *a, **k):
+            return self
+
+        def addoption(self, name, **kw):
+            self.help[name] = kw.get("help", "")
+
+        def addini(self, *a, **k):
+            pass
+
+    plugin = Options()
+    pytest_plugin.pytest_addoption(plugin)
+    check = next(a.choices["check"] for a in build_parser()._actions if getattr(a, "choices", None)
+                 and "check" in a.choices)
+    cli = {o: a.help for a in check._actions for o in a.option_strings}
+    for helps, margin, factor in ((cli, "--margin", "--noise-floor-factor"),
+                                  (plugin.help, "--localshade-margin", "--localshade-noise-floor-factor")):
+        print(helps[margin], "|", helps[factor])
+        assert f"(default {MARGIN:g})" in helps[margin]
+        assert f"(default {NOISE_FLOOR_FACTOR:g})" in helps[factor]

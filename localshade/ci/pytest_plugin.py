@@ -257,14 +257,18 @@ class CaseItem(pytest.Item):
 # ---- suggested limits -------------------------------------------------------------------------
 
 def _suggest_opts(config) -> dict:
-    from localshade.ci.suggest import MARGIN, NOISE_FLOOR_FACTOR
-    m, k = config.getoption("localshade_margin"), config.getoption("localshade_noise_floor_factor")
-    return {"margin": MARGIN if m is None else m, "floor_factor": NOISE_FLOOR_FACTOR if k is None else k}
+    """The margin and noise-floor factor, defaulted and checked (``suggest.limit_options``)."""
+    from localshade.ci.suggest import limit_options
+    from localshade.errors import InputError
+    try:
+        return limit_options(config.getoption("localshade_margin"), config.getoption("localshade_noise_floor_factor"),
+                             names=("--localshade-margin", "--localshade-noise-floor-factor"))
+    except InputError as exc:
+        raise pytest.UsageError(f"{exc.where} {exc.problem}") from None
 
 
 def _check_suggest_options(config) -> None:
     """Refuse bad ``--localshade-suggest-limits`` options before anything runs (a usage error)."""
-    import math
     out = config.getoption("localshade_suggest_limits", None)
     if out is None:
         for opt in ("localshade_margin", "localshade_noise_floor_factor"):
@@ -273,11 +277,7 @@ def _check_suggest_options(config) -> None:
         return
     if not str(out).endswith(".toml"):
         raise pytest.UsageError(f"--localshade-suggest-limits {out}: must end in .toml")
-    o = _suggest_opts(config)
-    if not (math.isfinite(o["margin"]) and o["margin"] >= 0):
-        raise pytest.UsageError(f"--localshade-margin must be finite and >= 0, got {o['margin']}")
-    if not (math.isfinite(o["floor_factor"]) and o["floor_factor"] >= 1):
-        raise pytest.UsageError(f"--localshade-noise-floor-factor must be finite and >= 1, got {o['floor_factor']}")
+    _suggest_opts(config)
 
 
 @pytest.hookimpl(tryfirst=True)

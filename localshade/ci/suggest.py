@@ -101,6 +101,20 @@ def _case_tables(doc) -> dict[str, object]:
     return {str(c.get("name")): c for c in cases if isinstance(c.get("name"), str)}
 
 
+def limit_options(margin: float | None = None, floor_factor: float | None = None, *,
+                  names: tuple[str, str] = ("--margin", "--noise-floor-factor")) -> dict:
+    """``{"margin", "floor_factor"}`` for :func:`suggest_limits`: the defaults where None, checked
+    (margin finite and ≥ 0, factor finite and ≥ 1; :class:`InputError` naming the option of
+    ``names``, the CLI's or the pytest plugin's)."""
+    margin = MARGIN if margin is None else margin
+    floor_factor = NOISE_FLOOR_FACTOR if floor_factor is None else floor_factor
+    if not (math.isfinite(margin) and margin >= 0):
+        raise InputError(names[0], f"must be finite and >= 0, got {margin}")
+    if not (math.isfinite(floor_factor) and floor_factor >= 1):
+        raise InputError(names[1], f"must be finite and >= 1, got {floor_factor}")
+    return {"margin": margin, "floor_factor": floor_factor}
+
+
 def suggest_limits(suite_text: str, rows: Iterable[MeasuredRow], *, label: str = "suite",
                    errored: Iterable[str] = (), margin: float = MARGIN,
                    floor_factor: float = NOISE_FLOOR_FACTOR) -> Suggestion:
@@ -109,10 +123,7 @@ def suggest_limits(suite_text: str, rows: Iterable[MeasuredRow], *, label: str =
     ``rows`` are the measured limits of the cases that ran (one per case, kind, metric and
     layer); ``errored`` names cases that could not run (their limits are kept).
     """
-    if not (math.isfinite(margin) and margin >= 0):
-        raise InputError("--margin", f"must be finite and >= 0, got {margin}")
-    if not (math.isfinite(floor_factor) and floor_factor >= 1):
-        raise InputError("--noise-floor-factor", f"must be finite and >= 1, got {floor_factor}")
+    limit_options(margin, floor_factor)
     try:
         doc = tomlkit.parse(suite_text)
     except Exception as exc:  # tomlkit's ParseError carries line and column

@@ -149,7 +149,7 @@ def _same_or_inside(a: Path, b: Path) -> bool:
 
 def _suggest_options(args) -> dict | None:
     """Check ``--suggest-limits``/``--margin``/``--noise-floor-factor`` before anything renders."""
-    from localshade.ci.suggest import MARGIN, NOISE_FLOOR_FACTOR, suggest_limits
+    from localshade.ci.suggest import limit_options, suggest_limits
     if args.suggest_limits is None:
         for opt, v in (("--margin", args.margin), ("--noise-floor-factor", args.noise_floor_factor)):
             if v is not None:
@@ -159,8 +159,7 @@ def _suggest_options(args) -> dict | None:
     for other in (args.junit, args.json):
         if other and Path(other).resolve() == Path(args.suggest_limits).resolve():
             raise InputError(args.suggest_limits, "--suggest-limits names the same file as --junit/--json")
-    opts = {"margin": MARGIN if args.margin is None else args.margin,
-            "floor_factor": NOISE_FLOOR_FACTOR if args.noise_floor_factor is None else args.noise_floor_factor}
+    opts = limit_options(args.margin, args.noise_floor_factor)
     try:
         text = Path(args.suite).read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
