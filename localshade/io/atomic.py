@@ -15,9 +15,10 @@ What a target may be (:func:`check_target`, called before any work and again at 
 The folder must exist, be a real writable folder (probed by creating and removing a file, which
 also catches ``/proc``, ``/sys`` and read-only mounts, and works for root), have a name
 Mitsuba/OpenEXR can open (UTF-8), and the file name must fit the file system's limit.  The
-temporary name has a fixed length, ``.localshade-<pid>-<8 random characters from mkstemp>.tmp<suffix>``, so a name close to
-the limit still works; a writer killed mid-write (kill -9) leaves one, and the next write into
-that folder removes it once its process is gone (:func:`clean_leftovers`).
+temporary name has a fixed length, ``.localshade-<pid>-<8 random characters from
+mkstemp>.tmp<suffix>``, so a name close to the limit still works; a writer killed mid-write
+(kill -9) leaves one, and the next write into that folder removes it once its process is gone
+(:func:`clean_leftovers`).
 """
 from __future__ import annotations
 
